@@ -1,0 +1,211 @@
+"""The ``legosm`` command line: ``legosm info``, ``legosm convert`` (slam, eval, map follow).
+
+Each subcommand is one function decorated with :func:`_command` that adds its parser and
+returns the handler; handlers import what they need lazily so ``legosm --help`` is fast.
+Every :class:`~legosm.errors.LegosmError` ends the program with one line
+``legosm: error: <message>`` on stderr and exit status 1.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from legosm.errors import LegosmError, SequenceError
+
+__all__ = ["main", "build_parser"]
+
+_COMMANDS = []
+
+
+def _command(fn):
+    """Register ``fn(subparsers)``: it adds one subparser and sets ``handler`` on it."""
+    _COMMANDS.append(fn)
+    return fn
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("legosm")
+    except Exception:  # not installed (running from a source tree)
+        return "unknown"
+
+
+# ------------------------------------------------------------------ sources
+
+def _source_kind(path: Path) -> str:
+    from legosm.io.rosbag import is_rosbag
+    from legosm.io.sequence import is_sequence
+
+    if is_sequence(path):
+        return "sequence"
+    if is_rosbag(path):
+        return "rosbag1" if path.is_file() else "rosbag2"
+    if (path / "velodyne").is_dir() and (path / "times.txt").is_file():
+        return "kitti"
+    if not path.exists():
+        raise SequenceError(f"{path}: no such file or folder")
+    raise SequenceError(f"{path}: not a sequence folder (sequence.yaml), ROS bag (.bag file or folder with "
+                      f"metadata.yaml) or KITTI folder (velodyne/, times.txt)")
+
+
+def _open_source(path: Path, args):
+    """(kind, ScanSource) for any supported input."""
+    kind = _source_kind(path)
+    sensor = _sensor(args)
+    if kind == "sequence":
+        from legosm.io.sequence import SequenceReader
+
+        return kind, SequenceReader(path)
+    if kind == "kitti":
+        from legosm.io.kitti import KittiSequence
+
+        return kind, KittiSequence(path) if sensor is None else KittiSequence(path, sensor=sensor)
+    from legosm.io.rosbag import RosbagSource
+
+    return kind, RosbagSource(path, points_topic=args.topic, odom_topic=args.odom_topic, sensor=sensor)
+
+
+def _sensor(args):
+    name = getattr(args, "sensor", None)
+    if not name:
+        return None
+    from legosm.sensors import sensor_preset
+
+    return sensor_preset(name)
+
+
+def _add_source_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--topic", default="/velodyne_points", help="PointCloud2 topic (default: %(default)s)")
+    p.add_argument("--odom-topic", default=None,
+                   help="nav_msgs/Odometry topic of the true pose: read from bags (default: the one a legosm "
+                        "bag names) and written to bags (default: /ground_truth)")
+    p.add_argument("--sensor", default=None, metavar="PRESET",
+                   help="LiDAR preset for sources without one: vlp16, hdl32e, os1-64")
+
+
+# ------------------------------------------------------------------ info
+
+def _describe_sensor(s) -> str:
+    return (f"{s.name}: {s.rings} rings {s.elevations_deg[0]:g}..{s.elevations_deg[-1]:g} deg, "
+            f"{s.columns} columns, {s.rate_hz:g} Hz, {s.min_range_m:g}-{s.max_range_m:g} m")
+
+
+@_command
+def _info_parser(sub):
+    p = sub.add_parser("info", help="summarise a sequence folder, ROS bag or KITTI folder",
+                       description="Print scan count, duration, sensor and whether ground truth and labels exist.")
+    p.add_argument("path", type=Path, metavar="SEQ_OR_BAG")
+    _add_source_options(p)
+    p.set_defaults(handler=_info)
+
+
+def _info(args) -> int:
+    kind, src = _open_source(args.path, args)
+    n = len(src)
+    rows = [("path", str(args.path)), ("kind", kind), ("scans", str(n))]
+    if n:
+        t0, t1 = float(src.stamps[0]), float(src.stamps[-1])
+        rate = f", {(n - 1) / (t1 - t0):.2f} Hz" if n > 1 and t1 > t0 else ""
+        rows.append(("duration", f"{t1 - t0:.3f} s ({t0:.3f} .. {t1:.3f}){rate}"))
+        rows.append(("points (scan 0)", str(len(src[0]))))
+    rows.append(("sensor", _describe_sensor(src.sensor) if src.sensor is not None else "unknown"))
+    gt = src.ground_truth
+    rows.append(("ground truth", f"yes ({len(gt)} poses, {gt.path_length():.2f} m path)" if gt is not None else "no"))
+    if kind == "sequence":
+        rows.append(("labels", "yes" if src.has_labels else "no"))
+        rows.append(("objects", str(len(src.objects)) if src.objects is not None else "none"))
+        if src.source:
+            rows.append(("source", ", ".join(f"{k}={v}" for k, v in src.source.items())))
+    else:
+        rows.append(("labels", "no"))
+    if kind.startswith("rosbag"):
+        from legosm.io.rosbag import bag_topics
+
+        for t, (typ, count) in sorted(bag_topics(args.path).items()):
+            rows.append(("topic", f"{t} ({typ}, {count} msgs)"))
+    close = getattr(src, "close", None)
+    if close:
+        close()
+    width = max(len(k) for k, _ in rows) + 1
+    for k, v in rows:
+        print(f"{k + ':':<{width}} {v}")
+    return 0
+
+
+# ------------------------------------------------------------------ convert
+
+@_command
+def _convert_parser(sub):
+    p = sub.add_parser("convert", help="convert between sequence folders, ROS 1/2 bags and KITTI folders",
+                       description="Sequence -> ROS bag (rosbag1 if OUT ends in .bag, else rosbag2); "
+                                   "ROS bag or KITTI folder -> sequence.")
+    p.add_argument("src", type=Path, metavar="SRC")
+    p.add_argument("--out", type=Path, required=True, metavar="DST")
+    p.add_argument("--to", choices=("rosbag1", "rosbag2", "sequence"), default=None,
+                   help="output format (default: sequence for bags and KITTI, a bag for sequences)")
+    p.add_argument("--overwrite", action="store_true", help="replace DST if it exists")
+    _add_source_options(p)
+    p.set_defaults(handler=_convert)
+
+
+def _convert(args) -> int:
+    kind, src = _open_source(args.src, args)
+    to = args.to
+    if to is None:
+        to = ("rosbag1" if args.out.suffix == ".bag" else "rosbag2") if kind == "sequence" else "sequence"
+    try:
+        if to == "sequence":
+            from legosm.io.sequence import write_sequence
+
+            info = dict(getattr(src, "source", None) or {})
+            info.setdefault("converted_from", str(args.src))
+            write_sequence(src, args.out, sensor=_sensor(args), overwrite=args.overwrite, info=info)
+        else:
+            from legosm.io.rosbag import write_rosbag
+
+            write_rosbag(src, args.out, version=1 if to == "rosbag1" else 2, points_topic=args.topic,
+                         odom_topic=args.odom_topic or "/ground_truth", overwrite=args.overwrite)
+    finally:
+        close = getattr(src, "close", None)
+        if close:
+            close()
+    print(f"wrote {to} {args.out} ({len(src)} scans)")
+    return 0
+
+
+# ------------------------------------------------------------------ main
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="legosm", description="LeGO-LOAM-SM LiDAR SLAM: tools for sequences and bags.")
+    parser.add_argument("--version", action="version", version=f"legosm {_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for add in _COMMANDS:
+        add(sub)
+    return parser
+
+
+def _one_line(msg: str) -> str:
+    return " ".join(str(msg).split())
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``legosm`` console script; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except LegosmError as e:
+        print(f"legosm: error: {_one_line(e)}", file=sys.stderr)
+        return 1
+    except OSError as e:  # permission denied, disk full, ...: still one line, no traceback
+        print(f"legosm: error: {_one_line(e)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("legosm: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

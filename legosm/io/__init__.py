@@ -1,0 +1,26 @@
+"""File formats and scan sources: sequence folders, TUM, KITTI, ROS bags.
+
+Submodules import lazily heavy dependencies (``rosbags``) only when used.
+"""
+from legosm.io.atomic import atomic_dir, atomic_path, atomic_write_bytes, atomic_write_text
+from legosm.io.kitti import KittiSequence, read_kitti_poses, read_kitti_times, write_kitti_poses
+from legosm.io.sequence import SequenceReader, SequenceWriter, write_sequence
+from legosm.io.source import ScanSource, ring_from_elevation
+from legosm.io.tum import read_tum, write_tum
+
+__all__ = [
+    "atomic_dir", "atomic_path", "atomic_write_bytes", "atomic_write_text",
+    "KittiSequence", "read_kitti_poses", "read_kitti_times", "write_kitti_poses",
+    "SequenceReader", "SequenceWriter", "write_sequence",
+    "ScanSource", "ring_from_elevation",
+    "read_tum", "write_tum",
+    "RosbagSource", "write_rosbag",
+]
+
+
+def __getattr__(name):  # lazy: rosbags is imported only when a bag is used
+    if name in ("RosbagSource", "write_rosbag"):
+        from legosm.io import rosbag
+
+        return getattr(rosbag, name)
+    raise AttributeError(f"module 'legosm.io' has no attribute {name!r}")

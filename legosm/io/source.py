@@ -1,0 +1,66 @@
+"""The ScanSource protocol: anything that yields scans by index (folder, bag, simulator).
+
+Also the helper that derives ring indices from point elevations, for sources whose
+files carry no ring field (KITTI ``.bin``, PointCloud2 without ``ring``).
+"""
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from legosm.sensors import SensorSpec
+from legosm.types import Trajectory
+
+__all__ = ["ScanSource", "ring_from_elevation"]
+
+
+@runtime_checkable
+class ScanSource(Protocol):
+    """Scans by index, in time order.
+
+    ``stamps``: (N,) float64 seconds, strictly increasing, one per scan.
+    ``sensor``: the LiDAR geometry, or None when the source does not know it.
+    ``ground_truth``: T_world_lidar as a Trajectory, or None.
+    ``source[i]`` returns a Scan (:data:`legosm.types.SCAN_DTYPE`), lidar frame.
+    """
+
+    stamps: np.ndarray
+    sensor: SensorSpec | None
+    ground_truth: Trajectory | None
+
+    def __len__(self) -> int: ...
+
+    def __getitem__(self, i: int) -> np.ndarray: ...
+
+
+def ring_from_elevation(x, y, z, elevations_deg) -> np.ndarray:
+    """(N,) uint16 ring index of each point: the beam whose elevation is nearest.
+
+    ``x, y, z`` are coordinates in the lidar frame (metres); ``elevations_deg`` are the
+    beam elevations in increasing order (ring 0 = lowest), degrees.
+    """
+    el = np.asarray(elevations_deg, dtype=np.float64)
+    x, y, z = (np.asarray(v, dtype=np.float64) for v in (x, y, z))
+    elev_deg = np.degrees(np.arctan2(z, np.hypot(x, y)))
+    if len(el) == 1:
+        return np.zeros(len(elev_deg), dtype=np.uint16)
+    edges = 0.5 * (el[1:] + el[:-1])
+    return np.searchsorted(edges, elev_deg).astype(np.uint16)
+
+
+def _poses_at(gt: Trajectory, stamps: np.ndarray, what: str, atol: float = 1e-6) -> np.ndarray:
+    """(N, 4, 4) poses of ``gt`` at ``stamps``: its own poses when the stamps match, else
+    interpolated; raises when the stamps leave the trajectory's time span."""
+    from legosm.errors import SequenceError
+
+    stamps = np.asarray(stamps, dtype=np.float64)
+    if len(gt) == len(stamps) and np.allclose(gt.stamps, stamps, rtol=0, atol=atol):
+        return gt.poses
+    if len(stamps) == 0:
+        return np.zeros((0, 4, 4))
+    if len(gt) and gt.stamps[0] - atol <= stamps[0] and stamps[-1] <= gt.stamps[-1] + atol:
+        return gt.interpolate(stamps)
+    span = f"[{gt.stamps[0]:.3f}, {gt.stamps[-1]:.3f}] s" if len(gt) else "no time (0 poses)"
+    raise SequenceError(f"{what}: ground truth covers {span} but the scans span "
+                        f"[{stamps[0]:.3f}, {stamps[-1]:.3f}] s; write without ground truth")

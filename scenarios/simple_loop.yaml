@@ -1,0 +1,22 @@
+# One full counter-clockwise lap of the simple loop corridor, returning to the start.
+description: Simple loop corridor, one full lap (about 75 m) with pedestrians
+world: simple_loop
+seed: 0
+duration_s: 150.0
+robot:
+  start: {x: 0.0, y: -5.75, yaw_deg: 0.0}
+  route: [[0.0, -5.75], [10.75, -5.75], [10.75, 5.75], [-10.75, 5.75], [-10.75, -5.75], [0.0, -5.75]]
+  speed_mps: 0.8
+  lidar_height_m: 0.35
+lidar:
+  model: vlp16
+pedestrians:
+  - path: [[-6.0, -5.0], [8.0, -5.0]]
+    speed_mps: [0.8, 1.6]
+    count: 2
+    mode: back_and_forth
+  - path: [[-10.0, -4.0], [-10.0, 4.0]]
+    speed_mps: 1.2
+    mode: back_and_forth
+slam:
+  loop_method: both

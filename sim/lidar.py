@@ -1,0 +1,593 @@
+"""Raycast emulator of a spinning multi-beam LiDAR (VLP-16 and friends) in a MuJoCo world.
+
+The sweep rolls: column k fires ``k / (columns * rate)`` s after the scan stamp, from the
+sensor pose at that instant (interpolated between physics steps: linear translation,
+slerp rotation), and sees pedestrians where they are at that instant (the columns fired during
+a physics step see them as they were after that step). Each return is expressed in the lidar frame *at its own firing time*,
+so a moving sensor produces a distorted scan exactly as a real one does. With
+``distortion=False`` every column is cast from the pose at the stamp (a snapshot).
+
+Geometry:
+- static world geoms (groups 0-2, welded to the world): Embree on a triangle mesh of the
+  static world (``backend="embree"``), or MuJoCo ``mj_multiRay`` (``backend="mujoco"``);
+- dynamic geoms (group 4: pedestrians' spheres, ellipsoids and capsules): exact analytic
+  ray-primitive intersection on the columns whose azimuth spans a geom's bounding sphere;
+- the robot (group 3) never returns.
+
+Measurement model: range noise zero-mean Gaussian (sigma) truncated to +-clip by
+resampling; returns below min range or beyond max range are dropped, as are returns whose
+incidence angle exceeds ``grazing_dropout_deg`` and a random share ``dropout_prob``.
+Intensity = reflectivity x cos(incidence), in 0..1. Points are ``range * beam_direction``
+in the lidar frame (REP-103, metres); ``time`` is the column's firing time since the stamp.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from time import perf_counter as _perf
+
+import mujoco
+import numpy as np
+
+from legosm.errors import ConfigError, WorldError
+from legosm.sensors import SensorSpec
+from legosm.types import SCAN_DTYPE
+
+__all__ = ["LidarConfig", "Lidar", "SweepResult", "static_world_triangles",
+           "STATIC_GROUPS", "GROUND_GROUP", "ROBOT_GROUP", "DYNAMIC_GROUP"]
+
+GROUND_GROUP = 1  # geoms of class "ground" (set by sim.world after compiling)
+ROBOT_GROUP = 3
+DYNAMIC_GROUP = 4
+STATIC_GROUPS = (0, 1, 2)
+_STATIC_MASK = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8)
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """Sensor geometry plus the measurement model; lengths in metres, angles in degrees."""
+
+    sensor: SensorSpec
+    noise_sigma_m: float = 0.01
+    noise_clip_m: float = 0.02
+    grazing_dropout_deg: float = 88.0
+    dropout_prob: float = 0.0
+    distortion: bool = True
+    backend: str = "embree"
+
+    def __post_init__(self):
+        if self.backend not in ("embree", "mujoco"):
+            raise ConfigError(f"lidar.backend: {self.backend!r} is not a valid choice; valid: embree, mujoco")
+        if self.noise_sigma_m < 0 or self.noise_clip_m < 0:
+            raise ConfigError("lidar.noise_sigma_m and lidar.noise_clip_m must be >= 0")
+        if self.noise_sigma_m > 0 and self.noise_clip_m == 0:
+            raise ConfigError("lidar.noise_clip_m must be > 0 when noise_sigma_m > 0")
+
+
+@dataclass
+class SweepResult:
+    """One sweep: the Scan array, int32 object label per point, and T_world_lidar at the stamp."""
+
+    scan: np.ndarray
+    labels: np.ndarray
+    stamp: float
+    T_world_lidar: np.ndarray
+    geom_ids: np.ndarray  # int32 MuJoCo geom id per point (for truth bookkeeping)
+
+
+# ----------------------------------------------------------------- static scene
+
+def _geom_triangles(model: mujoco.MjModel, g: int) -> np.ndarray:
+    """(T, 3, 3) triangles of geom ``g`` in its local frame."""
+    import trimesh
+
+    gtype = int(model.geom_type[g])
+    size = model.geom_size[g]
+    G = mujoco.mjtGeom
+    if gtype == G.mjGEOM_BOX:
+        mesh = trimesh.creation.box(extents=2.0 * size)
+    elif gtype == G.mjGEOM_PLANE:
+        sx = size[0] if size[0] > 0 else 1000.0
+        sy = size[1] if size[1] > 0 else 1000.0
+        v = np.array([[-sx, -sy, 0], [sx, -sy, 0], [sx, sy, 0], [-sx, sy, 0]], dtype=np.float64)
+        return v[np.array([[0, 1, 2], [0, 2, 3]])]
+    elif gtype == G.mjGEOM_SPHERE:
+        mesh = trimesh.creation.icosphere(subdivisions=4, radius=size[0])
+    elif gtype == G.mjGEOM_ELLIPSOID:
+        mesh = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
+        mesh.apply_scale(size[:3])
+    elif gtype == G.mjGEOM_CYLINDER:
+        mesh = trimesh.creation.cylinder(radius=size[0], height=2.0 * size[1], sections=96)
+    elif gtype == G.mjGEOM_CAPSULE:
+        mesh = trimesh.creation.capsule(height=2.0 * size[1], radius=size[0], count=[48, 48])
+    elif gtype == G.mjGEOM_MESH:
+        m = int(model.geom_dataid[g])
+        va, vn = model.mesh_vertadr[m], model.mesh_vertnum[m]
+        fa, fn = model.mesh_faceadr[m], model.mesh_facenum[m]
+        verts = model.mesh_vert[va:va + vn].astype(np.float64)
+        faces = model.mesh_face[fa:fa + fn]
+        return verts[faces]
+    elif gtype == G.mjGEOM_HFIELD:
+        h = int(model.geom_dataid[g])
+        nrow, ncol = int(model.hfield_nrow[h]), int(model.hfield_ncol[h])
+        sx, sy, sz, _ = model.hfield_size[h]
+        adr = model.hfield_adr[h]
+        z = model.hfield_data[adr:adr + nrow * ncol].reshape(nrow, ncol) * sz
+        xs = np.linspace(-sx, sx, ncol)
+        ys = np.linspace(-sy, sy, nrow)
+        X, Y = np.meshgrid(xs, ys)
+        verts = np.stack([X, Y, z], axis=-1).reshape(-1, 3)
+        idx = np.arange(nrow * ncol).reshape(nrow, ncol)
+        a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]
+        faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+        return verts[faces]
+    else:
+        raise WorldError(f"geom {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)!r}: "
+                         f"type {gtype} is not supported by the embree ray backend")
+    return mesh.vertices[mesh.faces]
+
+
+def static_geom_ids(model: mujoco.MjModel) -> np.ndarray:
+    """Ids of the geoms the LiDAR sees as static world: groups 0-2, welded to the world body."""
+    welded = model.body_weldid[model.geom_bodyid] == 0
+    in_group = np.isin(model.geom_group, STATIC_GROUPS)
+    return np.flatnonzero(welded & in_group)
+
+
+def static_world_triangles(model: mujoco.MjModel, data: mujoco.MjData):
+    """(T, 3, 3) float64 world-frame triangles of all static geoms and (T,) int32 geom ids."""
+    tris, owners = [], []
+    for g in static_geom_ids(model):
+        local = _geom_triangles(model, int(g))
+        R = data.geom_xmat[g].reshape(3, 3)
+        world = local @ R.T + data.geom_xpos[g]
+        tris.append(world)
+        owners.append(np.full(len(world), g, dtype=np.int32))
+    if not tris:
+        raise WorldError("the world has no static geometry for the LiDAR to see")
+    return np.concatenate(tris), np.concatenate(owners)
+
+
+_POOL = None
+
+
+def _thread_pool():
+    global _POOL
+    if _POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="embree")
+    return _POOL
+
+
+class _EmbreeStatic:
+    """Embree scene of the static world; per-ray origins and directions in one call."""
+
+    def __init__(self, model, data):
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+
+        tris, self.tri_geom = static_world_triangles(model, data)
+        nrm = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+        self.tri_normal = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-15)
+        # Shift to a local origin so float32 keeps sub-0.1 mm precision in big worlds.
+        self.offset = tris.reshape(-1, 3).mean(axis=0)
+        self.scene = rtcore_scene.EmbreeScene()
+        TriangleMesh(self.scene, (tris - self.offset).astype(np.float32))
+
+    def submit(self, col_origins, rings, dirs, split: bool):
+        """Start casting on worker threads; ``col_origins`` (C, 3) repeat for each column's ``rings`` rays.
+
+        embreex releases the GIL while tracing, so the cast runs beside the caller:
+        ``split=True`` traces two halves on two threads (the caller waits), ``split=False``
+        one thread (the caller goes on with physics meanwhile). Returns futures for :meth:`collect`.
+        """
+        o32 = np.repeat((col_origins - self.offset).astype(np.float32), rings, axis=0)
+        d32 = dirs.astype(np.float32)
+        pool = _thread_pool()
+        cuts = (0, len(d32) // 2, len(d32)) if split else (0, len(d32))
+        return [pool.submit(self.scene.run, o32[a:b], d32[a:b], None, "INTERSECT", 1)
+                for a, b in zip(cuts[:-1], cuts[1:])]
+
+    def collect(self, futures, max_range):
+        """Distances (-1 = miss), geom ids and unit normals of a :meth:`submit`-ted cast."""
+        res = [f.result() for f in futures]
+        prim = np.concatenate([r["primID"] for r in res])
+        tfar = np.concatenate([r["tfar"] for r in res])
+        hit = prim >= 0
+        dist = np.where(hit, tfar.astype(np.float64), -1.0)
+        dist[dist > max_range] = -1.0
+        safe = np.where(hit, prim, 0)
+        geom = np.where(hit, np.take(self.tri_geom, safe), -1).astype(np.int32)
+        n = np.take(self.tri_normal, safe, axis=0)
+        return dist, geom, n
+
+
+# ------------------------------------------------------------ analytic primitives
+
+_SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
+_ELLIPSOID = int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)
+_CAPSULE = int(mujoco.mjtGeom.mjGEOM_CAPSULE)
+DYNAMIC_GEOM_TYPES = (_SPHERE, _ELLIPSOID, _CAPSULE)
+
+
+def _first_root(a, b, c):
+    """Smallest non-negative root of a t^2 + 2 b t + c = 0 (inf where none)."""
+    disc = b * b - a * c
+    ok = (disc >= 0) & (a > 0)
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    a_safe = np.where(ok, a, 1.0)
+    t1 = (-b - sq) / a_safe
+    t2 = (-b + sq) / a_safe
+    t = np.where(t1 >= 0, t1, t2)
+    return np.where(ok & (t >= 0), t, np.inf)
+
+
+def _dot(a, b):
+    return np.einsum("ij,ij->i", a, b)
+
+
+def ray_primitive_distance(origins, dirs, types, sizes, centers, mats) -> np.ndarray:
+    """Distance along each unit ray to its paired MuJoCo primitive (sphere, ellipsoid, capsule); inf on a miss.
+
+    All arrays are per ray-geom pair: origins/dirs (N, 3) world, types (N,), sizes (N, 3)
+    as MuJoCo's geom_size, centers (N, 3), mats (N, 3, 3) geom-to-world rotations.
+    Rays start outside the primitives (people keep out of the robot).
+    """
+    o = np.einsum("nji,nj->ni", mats, origins - centers)  # geom frame
+    d = np.einsum("nji,nj->ni", mats, dirs)
+    t = np.full(len(o), np.inf)
+    sph = types == _SPHERE
+    if np.any(sph):
+        oo, dd, r = o[sph], d[sph], sizes[sph, 0]
+        t[sph] = _first_root(_dot(dd, dd), _dot(oo, dd), _dot(oo, oo) - r * r)
+    ell = types == _ELLIPSOID
+    if np.any(ell):
+        oo, dd = o[ell] / sizes[ell], d[ell] / sizes[ell]
+        t[ell] = _first_root(_dot(dd, dd), _dot(oo, dd), _dot(oo, oo) - 1.0)
+    cap = types == _CAPSULE
+    if np.any(cap):
+        oo, dd, r, h = o[cap], d[cap], sizes[cap, 0], sizes[cap, 1]
+        tc = _first_root(dd[:, 0] ** 2 + dd[:, 1] ** 2, oo[:, 0] * dd[:, 0] + oo[:, 1] * dd[:, 1],
+                         oo[:, 0] ** 2 + oo[:, 1] ** 2 - r * r)
+        z = oo[:, 2] + np.where(np.isfinite(tc), tc, 0.0) * dd[:, 2]
+        tc = np.where(np.abs(z) <= h, tc, np.inf)
+        a = _dot(dd, dd)
+        for sgn in (-1.0, 1.0):  # the two end spheres
+            oc = oo.copy()
+            oc[:, 2] -= sgn * h
+            tc = np.minimum(tc, _first_root(a, _dot(oc, dd), _dot(oc, oc) - r * r))
+        t[cap] = tc
+    return t
+
+
+# ------------------------------------------------------------------------ LiDAR
+
+class PendingSweep:
+    """A sweep whose recording is closed and whose casting may still run; see :meth:`Lidar.launch`."""
+
+    def __init__(self, lidar: "Lidar", pos, dirs, win):
+        self.lidar, self.pos, self.dirs, self.win = lidar, pos, dirs, win
+        self.futures = None
+        self.static = None
+        self.dynamic = None
+        self._result = None
+
+    def result(self) -> SweepResult:
+        """Wait for the cast and build the scan (draws this sweep's noise)."""
+        if self._result is None:
+            self._result = self.lidar._complete(self)
+        return self._result
+
+
+class Lidar:
+    """Rolling-sweep LiDAR mounted at a MuJoCo site.
+
+    Protocol per sweep: ``begin(time)`` at the stamp, then ``sample(time)`` after every
+    physics step (kinematics current), then ``finish()`` -> :class:`SweepResult` once the
+    sweep period has elapsed. ``sample`` only records the sensor pose and the dynamic geoms'
+    poses; ``finish`` casts every column from its own interpolated pose, and casts the
+    columns fired in physics step j against the dynamic geoms as they were after step j.
+    ``geom_object`` maps geom id -> object id (-1 = none), ``geom_reflectivity`` geom id ->
+    reflectivity 0..1.
+    """
+
+    def __init__(self, model, data, config: LidarConfig, site_name: str, rng: np.random.Generator,
+                 geom_object: np.ndarray, geom_reflectivity: np.ndarray):
+        self.m, self.d, self.cfg, self.rng = model, data, config, rng
+        self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site_name)
+        if self.site < 0:
+            raise WorldError(f"LiDAR site {site_name!r} not found in the model")
+        s = config.sensor
+        self.sensor = s
+        self.col_t = s.column_times()  # (C,)
+        self.dirs_local = s.beam_directions()  # (C, R, 3)
+        self._dirs_local_flat = np.ascontiguousarray(self.dirs_local.reshape(-1, 3))
+        self._ring_el = np.deg2rad(np.asarray(s.elevations_deg))
+        self.n_cols, self.n_rings = s.columns, s.rings
+        self.col_az = s.column_azimuths()
+        self.geom_object = np.asarray(geom_object, dtype=np.int32)
+        self.geom_refl = np.asarray(geom_reflectivity, dtype=np.float64)
+        self.cos_grazing = float(np.cos(np.deg2rad(config.grazing_dropout_deg)))
+        self._embree = _EmbreeStatic(model, data) if config.backend == "embree" else None
+        self.dyn_geoms = np.flatnonzero(model.geom_group == DYNAMIC_GROUP)
+        bad = [g for g in self.dyn_geoms if int(model.geom_type[g]) not in DYNAMIC_GEOM_TYPES]
+        if bad:
+            raise WorldError(f"dynamic geom {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, bad[0])!r}: only "
+                             "spheres, ellipsoids and capsules can move (group 4)")
+        self.sweep_cost_s = 0.0
+        self._times: list[float] = []
+
+    @property
+    def period(self) -> float:
+        """Sweep period, seconds."""
+        return self.sensor.period_s
+
+    # -- sweep protocol
+    def begin(self, time: float):
+        """Start a sweep at ``time`` (the stamp); kinematics must be current."""
+        t0 = _perf()
+        self.stamp = float(time)
+        self._times, self._pos, self._rot, self._dyn_pos, self._dyn_mat = [], [], [], [], []
+        self._record(time)
+        self._dyn_mask = self._dynamic_mask()
+        self.sweep_cost_s = _perf() - t0
+
+    def sample(self, time: float):
+        """Record the sensor pose (and the dynamic geoms' poses) after a physics step."""
+        if self.cfg.distortion:
+            t0 = _perf()
+            self._record(time)
+            self.sweep_cost_s += _perf() - t0
+
+    def _record(self, time: float):
+        self._times.append(float(time))
+        self._pos.append(self.d.site_xpos[self.site].copy())
+        self._rot.append(self.d.site_xmat[self.site].reshape(3, 3).copy())
+        if len(self.dyn_geoms):
+            self._dyn_pos.append(self.d.geom_xpos[self.dyn_geoms].copy())
+            self._dyn_mat.append(self.d.geom_xmat[self.dyn_geoms].copy())
+
+    def _column_poses(self, cols: np.ndarray):
+        """Positions (K, 3) and rotations (K, 3, 3) of the sensor at the firing times of ``cols``.
+
+        Piecewise-linear interpolation between the recorded physics-step poses. Within one
+        2 ms step the sensor turns by a few milliradians at most, so interpolating the rotation
+        matrices linearly departs from slerp by < 1e-6 rad (theta^2 / 8), far below the beam
+        divergence; it is 4x cheaper than exp/log. Without distortion, the stamp pose.
+        """
+        if not self.cfg.distortion or len(self._times) == 1:
+            p0, R0 = self._pos[0], self._rot[0]
+            return np.broadcast_to(p0, (len(cols), 3)).copy(), np.broadcast_to(R0, (len(cols), 3, 3)).copy()
+        t = np.asarray(self._times)
+        tq = np.clip(self.stamp + self.col_t[cols], t[0], t[-1])
+        seg = np.clip(np.searchsorted(t, tq, side="right") - 1, 0, len(t) - 2)
+        u = (tq - t[seg]) / (t[seg + 1] - t[seg])
+        P = np.asarray(self._pos)
+        Rs = np.asarray(self._rot).reshape(-1, 9)
+        pos = P[seg] + u[:, None] * (P[seg + 1] - P[seg])
+        rot = (Rs[seg] + u[:, None] * (Rs[seg + 1] - Rs[seg])).reshape(-1, 3, 3)
+        return pos, rot
+
+    def _column_windows(self) -> np.ndarray:
+        """(columns,) index of the recorded physics state each column is cast against.
+
+        Column k fired at t_k belongs to the first state recorded at or after t_k (the state
+        after the physics step during which it fired); without distortion, state 0.
+        """
+        if not self.cfg.distortion:
+            return np.zeros(self.n_cols, dtype=np.int64)
+        t = np.asarray(self._times)
+        return np.minimum(np.searchsorted(t, self.stamp + self.col_t - 1e-12, side="left"), len(t) - 1)
+
+    def _dynamic_mask(self) -> np.ndarray:
+        """(columns,) bool: azimuths that may see a dynamic geom's bounding sphere during this sweep.
+
+        Computed once at the stamp, with margins for a sweep's motion: people move < 0.3 m,
+        the sensor < 0.15 m and < 0.12 rad in 0.1 s (1.2 rad/s yaw rate at most).
+        """
+        mask = np.zeros(self.n_cols, dtype=bool)
+        if len(self.dyn_geoms) == 0:
+            return mask
+        o = self.d.site_xpos[self.site]
+        R = self.d.site_xmat[self.site].reshape(3, 3)
+        rel = (self.d.geom_xpos[self.dyn_geoms] - o) @ R  # lidar frame at the stamp
+        radii = self.m.geom_rbound[self.dyn_geoms] + 0.3 * self.period / 0.1
+        dist_xy = np.hypot(rel[:, 0], rel[:, 1])
+        reach = dist_xy - radii < self.sensor.max_range_m
+        if not np.any(reach):
+            return mask
+        az_c = np.arctan2(rel[reach, 1], rel[reach, 0])
+        inside = dist_xy[reach] <= radii[reach]
+        half = np.where(inside, np.pi, np.arcsin(np.clip(radii[reach] / np.maximum(dist_xy[reach], 1e-9), 0, 1)))
+        half = half + 0.12 * self.period / 0.1
+        daz = np.abs(np.angle(np.exp(1j * (self.col_az[:, None] - az_c[None, :]))))
+        return np.any(daz <= half[None, :], axis=1)
+
+    # -- casting (in finish)
+    def _multiray(self, origin, vec, mask, normals: bool):
+        n = len(vec)
+        dist = np.empty(n)
+        gid = np.empty(n, dtype=np.int32)
+        nrm = np.empty((n, 3)) if normals else None
+        mujoco.mj_multiRay(self.m, self.d, origin, np.ascontiguousarray(vec).ravel(), mask, 1, -1, gid, dist,
+                           None if nrm is None else nrm.ravel(), n, self.sensor.max_range_m + 1.0)
+        return dist, gid, nrm
+
+    def _cast_mujoco_static(self, pos, dirs, win):
+        """Static world by mj_multiRay, one call per physics window from the window's origin.
+
+        The range is corrected to each column's own origin o_c: a ray of the same direction
+        from o_c meets the same local plane at r + n.(o_w - o_c) / (n.d).
+        """
+        n = len(dirs)
+        dist = np.full(n, -1.0)
+        gid = np.full(n, -1, dtype=np.int32)
+        nrm = np.zeros((n, 3))
+        P = np.asarray(self._pos)
+        for w in np.unique(win):
+            cols = np.flatnonzero(win == w)
+            rays = (cols[:, None] * self.n_rings + np.arange(self.n_rings)).ravel()
+            vec = dirs[rays]
+            d_w, g_w, n_w = self._multiray(P[w], vec, _STATIC_MASK, normals=True)
+            o_c = np.repeat(pos[cols], self.n_rings, axis=0)
+            ndotd = (n_w * vec).sum(axis=1)
+            ok = (g_w >= 0) & (np.abs(ndotd) > 1e-9)
+            corr = np.zeros(len(rays))
+            corr[ok] = ((n_w[ok] * (P[w] - o_c[ok])).sum(axis=1)) / ndotd[ok]
+            dist[rays] = np.where(ok, d_w + corr, -1.0)
+            gid[rays] = np.where(ok, g_w, -1)
+            nrm[rays] = n_w
+        return dist, gid, nrm
+
+    def _cast_dynamic(self, pos, rot, dirs, win):
+        """Dynamic geoms (people) against each column's own origin, as they were in its window.
+
+        Culling per column: a dynamic geom is tested on a column's 16 rays only when its
+        bounding sphere (as recorded after the column's physics step) spans the column's azimuth.
+        Intersection is exact ray-vs-primitive (:func:`ray_primitive_distance`).
+        """
+        n = len(dirs)
+        dist = np.full(n, -1.0)
+        gid = np.full(n, -1, dtype=np.int32)
+        cand = np.flatnonzero(self._dyn_mask)
+        if len(cand) == 0:
+            return dist, gid
+        DP = np.asarray(self._dyn_pos)  # (W, G, 3)
+        DM = np.asarray(self._dyn_mat)  # (W, G, 9)
+        w = win[cand]
+        rel = np.einsum("kgj,kji->kgi", DP[w] - pos[cand][:, None, :], rot[cand])  # lidar frame (K, G, 3)
+        rb = self.m.geom_rbound[self.dyn_geoms]
+        dxy = np.hypot(rel[..., 0], rel[..., 1])
+        half = np.where(dxy > rb, np.arcsin(np.clip(rb / np.maximum(dxy, 1e-9), 0.0, 1.0)), np.pi)
+        az = np.arctan2(rel[..., 1], rel[..., 0])
+        daz = np.abs(np.angle(np.exp(1j * (self.col_az[cand][:, None] - az))))
+        near = (daz <= half + self.sensor.column_step_rad) & (dxy - rb < self.sensor.max_range_m)
+        kk, gg = np.nonzero(near)  # (column, geom) pairs
+        if len(kk) == 0:
+            return dist, gid
+        # ... and per ring: the beam elevation must fall within the sphere's elevation span.
+        d3 = np.linalg.norm(rel[kk, gg], axis=1)
+        el_c = np.arcsin(np.clip(rel[kk, gg, 2] / np.maximum(d3, 1e-9), -1.0, 1.0))
+        el_half = np.where(d3 > rb[gg], np.arcsin(np.clip(rb[gg] / np.maximum(d3, 1e-9), 0.0, 1.0)), np.pi)
+        ok = np.abs(self._ring_el[None, :] - el_c[:, None]) <= (el_half + 0.01)[:, None]
+        pair, ring = np.nonzero(ok)
+        if len(pair) == 0:
+            return dist, gid
+        cols = cand[kk[pair]]
+        rays = cols * self.n_rings + ring
+        geom_slot = gg[pair]
+        wk = w[kk[pair]]
+        t = ray_primitive_distance(
+            pos[cols], dirs[rays],
+            self.m.geom_type[self.dyn_geoms][geom_slot], self.m.geom_size[self.dyn_geoms][geom_slot],
+            DP[wk, geom_slot], DM[wk, geom_slot].reshape(-1, 3, 3))
+        hit = np.isfinite(t)
+        rays, t, geom_slot = rays[hit], t[hit], geom_slot[hit]
+        # Keep the nearest hit per ray.
+        order = np.lexsort((t, rays))
+        rays, t, geom_slot = rays[order], t[order], geom_slot[order]
+        first = np.ones(len(rays), dtype=bool)
+        first[1:] = rays[1:] != rays[:-1]
+        dist[rays[first]] = t[first]
+        gid[rays[first]] = self.dyn_geoms[geom_slot[first]]
+        return dist, gid
+
+    def finish(self) -> SweepResult:
+        """Close the sweep and return its :class:`SweepResult` (cast, merge, noise, drop-outs).
+
+        ``sweep_cost_s`` then holds the wall time this sweep's LiDAR work took (physics excluded).
+        """
+        return self.launch(overlap=False).result()
+
+    def launch(self, overlap: bool = True) -> "PendingSweep":
+        """Close the sweep's recording and start its ray casting; :meth:`PendingSweep.result` finishes it.
+
+        With ``overlap`` the static-world cast runs on a worker thread while the caller steps
+        the physics of the next sweep (the bench's two cores). Results are identical either way:
+        all random numbers are drawn in ``result()``, which must be called in sweep order.
+        """
+        t0 = _perf()
+        n = self.n_cols * self.n_rings
+        pos, rot = self._column_poses(np.arange(self.n_cols))
+        dirs = (self.dirs_local @ np.swapaxes(rot, 1, 2)).reshape(n, 3)
+        win = self._column_windows()
+        p = PendingSweep(self, pos, dirs, win)
+        if self._embree is not None:
+            p.futures = self._embree.submit(pos, self.n_rings, dirs, split=not overlap)
+        else:
+            p.static = self._cast_mujoco_static(pos, dirs, win)
+        if len(self.dyn_geoms):
+            p.dynamic = self._cast_dynamic(pos, rot, dirs, win)
+        p.T_world_lidar = np.eye(4)
+        p.T_world_lidar[:3, :3], p.T_world_lidar[:3, 3] = self._rot[0], self._pos[0]
+        p.stamp = self.stamp
+        p.cost_s = self.sweep_cost_s + (_perf() - t0)
+        if len(self.dyn_geoms):
+            p.dyn_pos, p.dyn_mat = np.asarray(self._dyn_pos), np.asarray(self._dyn_mat)
+        return p
+
+    def _complete(self, p: "PendingSweep") -> SweepResult:
+        t0 = _perf()
+        s = self.sensor
+        n = self.n_cols * self.n_rings
+        dirs = p.dirs
+        if p.futures is not None:
+            dist, gid, nrm = self._embree.collect(p.futures, s.max_range_m + 1.0)
+        else:
+            dist, gid, nrm = p.static
+        if p.dynamic is not None:
+            dyn_dist, dyn_gid = p.dynamic
+            dyn = (dyn_gid >= 0) & ((dist < 0) | (dyn_dist < dist))
+            if np.any(dyn):
+                dist[dyn] = dyn_dist[dyn]
+                gid[dyn] = dyn_gid[dyn]
+                nrm[dyn] = self._dynamic_normals(np.flatnonzero(dyn), dirs, dyn_dist, dyn_gid, p)
+        hit = (gid >= 0) & (dist >= s.min_range_m) & (dist <= s.max_range_m)
+        if self.cfg.dropout_prob > 0:
+            hit &= self.rng.random(n) >= self.cfg.dropout_prob
+        cos_all = np.abs(np.einsum("ij,ij->i", nrm, dirs))
+        idx = np.flatnonzero(hit & (cos_all >= self.cos_grazing))
+        # np.take is several times faster than fancy indexing on (N, 3) arrays.
+        cos_inc = np.take(cos_all, idx)
+        r = np.take(dist, idx) + self._truncated_noise(len(idx))
+        xyz = np.take(self._dirs_local_flat, idx, axis=0) * r[:, None]
+        scan = np.empty(len(idx), dtype=SCAN_DTYPE)
+        scan["x"], scan["y"], scan["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+        g = np.take(gid, idx)
+        scan["intensity"] = np.clip(self.geom_refl[g] * cos_inc, 0.0, 1.0)
+        scan["ring"] = (idx % self.n_rings).astype(np.uint16)
+        scan["time"] = self.col_t[idx // self.n_rings]
+        p.cost_s += _perf() - t0
+        self.sweep_cost_s = p.cost_s
+        return SweepResult(scan=scan, labels=self.geom_object[g], stamp=p.stamp, T_world_lidar=p.T_world_lidar,
+                           geom_ids=g.astype(np.int32))
+
+    def _dynamic_normals(self, rays, dirs, dyn_dist, dyn_gid, p: "PendingSweep") -> np.ndarray:
+        """Unit outward surface normals (world) at the dynamic hits of ``rays``."""
+        g = dyn_gid[rays]
+        cols = rays // self.n_rings
+        slot = np.searchsorted(self.dyn_geoms, g)
+        w = p.win[cols]
+        c = p.dyn_pos[w, slot]
+        R = p.dyn_mat[w, slot].reshape(-1, 3, 3)
+        hp = p.pos[cols] + dyn_dist[rays][:, None] * dirs[rays]
+        p = np.einsum("nji,nj->ni", R, hp - c)  # geom frame
+        size = self.m.geom_size[g]
+        typ = self.m.geom_type[g]
+        ell = typ == _ELLIPSOID
+        p[ell] /= size[ell] ** 2
+        cap = typ == _CAPSULE
+        p[cap, 2] -= np.clip(p[cap, 2], -size[cap, 1], size[cap, 1])
+        nw = np.einsum("nij,nj->ni", R, p)
+        return nw / np.maximum(np.linalg.norm(nw, axis=1, keepdims=True), 1e-12)
+
+    def _truncated_noise(self, n: int) -> np.ndarray:
+        sigma, clip = self.cfg.noise_sigma_m, self.cfg.noise_clip_m
+        if sigma == 0:
+            return np.zeros(n)
+        x = self.rng.standard_normal(n, dtype=np.float32) * np.float32(sigma)
+        bad = np.flatnonzero(np.abs(x) > clip)
+        while len(bad):
+            x[bad] = self.rng.standard_normal(len(bad), dtype=np.float32) * np.float32(sigma)
+            bad = bad[np.abs(x[bad]) > clip]
+        return x

@@ -1,0 +1,225 @@
+"""The simulation stage: scenario -> physics + LiDAR + pedestrians -> sequence folder.
+
+Time line: the robot settles for ``WARMUP_S`` with the tracks stopped (not recorded), then
+sweeps are recorded back to back; physics runs at ``PHYSICS_TIMESTEP_S`` and the LiDAR is
+sampled after every physics step, so every column is cast at its own firing time. The run
+ends at ``duration_s`` of recorded time, or one second after the route controller has
+stopped the robot at its last waypoint. Seeds: one ``SeedSequence(seed)`` spawns the
+LiDAR-noise and pedestrian streams, so a seed fixes every scan byte.
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from legosm.errors import SimulationError
+
+from sim.lidar import Lidar, LidarConfig, SweepResult
+from sim.pedestrians import expand_pedestrians
+from sim.world import PHYSICS_TIMESTEP_S, assemble_world, load_world
+
+__all__ = ["Simulation", "SimSummary", "simulate", "WARMUP_S"]
+
+WARMUP_S = 0.5
+CONTROL_EVERY_STEPS = 5  # 100 Hz route controller
+
+
+@dataclass
+class SimSummary:
+    """What one simulate run produced and what it cost."""
+
+    out: Path | None
+    n_scans: int
+    sim_seconds: float
+    wall_seconds: float
+    route_done: bool
+    physics_steps: int
+    sweep_cast_ms: list[float] = field(default_factory=list)
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else float("inf")
+
+
+class Simulation:
+    """A scenario instantiated: MuJoCo model, crawler, controller, pedestrians and LiDAR."""
+
+    def __init__(self, scenario, *, seed: int | None = None, distortion: bool | None = None,
+                 duration_s: float | None = None):
+        from sim.robot import Crawler, CrawlerParams, RouteController
+
+        self.scenario = scenario
+        self.seed = int(scenario.seed if seed is None else seed)
+        self.duration_s = float(scenario.duration_s if duration_s is None else duration_s)
+        ss = np.random.SeedSequence(self.seed)
+        lidar_ss, ped_ss = ss.spawn(2)
+        world_ref = scenario.world_path if scenario.world_path is not None else scenario.world
+        desc = load_world(world_ref, seed=self.seed)
+        people = expand_pedestrians(scenario.pedestrians, np.random.default_rng(ped_ss))
+        r = scenario.robot
+        start = (r.start.x, r.start.y, np.deg2rad(r.start.yaw_deg))
+        self.world, self.pedestrians = assemble_world(desc, start, CrawlerParams(lidar_height_m=r.lidar_height_m),
+                                                      people)
+        self.model, self.data = self.world.model, self.world.data
+        self.crawler = Crawler(self.model, self.data)
+        route = np.asarray(r.route, dtype=np.float64).reshape(-1, 2)
+        if len(route) == 1:  # a single waypoint: drive there from the start
+            route = np.vstack([[r.start.x, r.start.y], route])
+        self.controller = RouteController(route, r.speed_mps, lookahead_m=r.lookahead_m) if len(route) else None
+        lc = scenario.lidar
+        self.lidar_config = LidarConfig(
+            sensor=scenario.sensor_spec(), noise_sigma_m=lc.noise_sigma_m, noise_clip_m=lc.noise_clip_m,
+            grazing_dropout_deg=lc.grazing_dropout_deg, dropout_prob=lc.dropout_prob,
+            distortion=lc.distortion if distortion is None else bool(distortion), backend=lc.backend)
+        self.lidar = Lidar(self.model, self.data, self.lidar_config, "crawler/lidar", np.random.default_rng(lidar_ss),
+                           self.world.geom_object, self.world.geom_reflectivity)
+        self.physics_steps = 0
+        self._stopped_since = None
+
+    # -- physics
+    def _step(self):
+        m, d = self.model, self.data
+        if self.controller is not None and self.physics_steps % CONTROL_EVERY_STEPS == 0:
+            v, w = self.controller.command(self.crawler.T_world_base(), d.time)
+            self.crawler.set_twist(v, w)
+        mujoco.mj_step(m, d)
+        self.physics_steps += 1
+        if self.pedestrians is not None:
+            self.pedestrians.update(d.time)
+        mujoco.mj_kinematics(m, d)
+        if not np.all(np.isfinite(d.qpos)):
+            raise SimulationError(f"physics diverged at t={d.time:.3f} s (NaN state)")
+
+    def warmup(self, seconds: float = WARMUP_S):
+        """Let the robot settle on the ground with the tracks stopped."""
+        self.crawler.set_twist(0.0, 0.0)
+        if self.pedestrians is not None:
+            self.pedestrians.update(self.data.time)
+            mujoco.mj_kinematics(self.model, self.data)
+        ctrl = self.controller
+        self.controller = None
+        n = int(round(seconds / PHYSICS_TIMESTEP_S))
+        for _ in range(n):
+            self._step()
+        self.controller = ctrl
+
+    def _record_sweep(self):
+        """Step the physics through one LiDAR period, recording the sensor at every step."""
+        d = self.data
+        stamp = d.time
+        self.lidar.begin(stamp)
+        end = stamp + self.lidar.period - 0.5 * PHYSICS_TIMESTEP_S
+        while d.time < end:
+            self._step()
+            self.lidar.sample(d.time)
+
+    def sweep(self) -> SweepResult:
+        """Simulate one LiDAR period and return the scan taken during it."""
+        self._record_sweep()
+        return self.lidar.finish()
+
+    def finished(self, t0: float) -> bool:
+        """True when the recorded time is used up or the route is done and the robot has stopped."""
+        if self.data.time - t0 >= self.duration_s - 1e-9:
+            return True
+        if self.controller is not None and self.controller.done:
+            if self._stopped_since is None:
+                self._stopped_since = self.data.time
+            return self.data.time - self._stopped_since >= 1.0
+        return False
+
+    def run(self, on_sweep=None):
+        """Warm up, then sweep until finished; ``on_sweep(result, sim)`` is called per sweep, in order.
+
+        Sweep k's static-world ray cast runs on a worker thread while the physics of sweep
+        k + 1 is stepped; the results are identical to calling :meth:`sweep` in a loop.
+        """
+        self.warmup()
+        t0 = self.data.time
+        n = 0
+        pending = None
+        while not self.finished(t0):
+            self._record_sweep()
+            launched = self.lidar.launch(overlap=True)
+            if pending is not None and on_sweep is not None:
+                on_sweep(pending.result(), self)
+            pending = launched
+            n += 1
+        if pending is not None and on_sweep is not None:
+            on_sweep(pending.result(), self)
+        return n, self.data.time - t0
+
+
+def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: float | None = None,
+             distortion: bool | None = None, rosbag: Path | str | None = None, rosbag_version: int = 2,
+             overwrite: bool = False, progress: bool = True) -> SimSummary:
+    """Run ``scenario`` and write the sequence folder ``out`` (atomically) and optionally a ROS bag."""
+    from legosm.io.sequence import SequenceWriter
+
+    out = Path(out)
+    sim = Simulation(scenario, seed=seed, distortion=distortion, duration_s=duration_s)
+    source = {
+        "world": scenario.world if scenario.world_path is None else str(scenario.world_path),
+        "scenario": scenario.name, "scenario_file": str(scenario.source_file) if scenario.source_file else None,
+        "seed": sim.seed, "distortion": sim.lidar_config.distortion, "backend": sim.lidar_config.backend,
+        "noise_sigma_m": sim.lidar_config.noise_sigma_m, "noise_clip_m": sim.lidar_config.noise_clip_m,
+        "generator": "legosm-bench simulate",
+    }
+    cast_ms: list[float] = []
+    wall0 = _time.perf_counter()
+    bar = _Progress(sim.duration_s, enabled=progress)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with SequenceWriter(out, sim.lidar_config.sensor, source=source, overwrite=overwrite) as writer:
+        writer.set_objects(sim.world.objects)
+        last = [_time.perf_counter()]
+
+        def on_sweep(res: SweepResult, s: Simulation):
+            writer.add(res.scan, res.stamp, T_world_lidar=res.T_world_lidar, labels=res.labels)
+            now = _time.perf_counter()
+            cast_ms.append((now - last[0]) * 1e3)
+            last[0] = now
+            bar.update(s.data.time - WARMUP_S, len(cast_ms))
+
+        with bar:
+            n, sim_s = sim.run(on_sweep)
+    if rosbag is not None:
+        from legosm.io.rosbag import write_rosbag
+        from legosm.io.sequence import SequenceReader
+
+        write_rosbag(SequenceReader(out), rosbag, version=rosbag_version)
+    wall = _time.perf_counter() - wall0
+    return SimSummary(out=out, n_scans=n, sim_seconds=sim_s, wall_seconds=wall,
+                      route_done=bool(sim.controller.done) if sim.controller else False,
+                      physics_steps=sim.physics_steps, sweep_cast_ms=cast_ms)
+
+
+class _Progress:
+    """A rich progress bar over simulated seconds (silent when disabled or not a terminal)."""
+
+    def __init__(self, total_s: float, enabled: bool):
+        self.enabled = enabled
+        self.total = total_s
+        self._p = None
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._p = Progress(TextColumn("simulate"), BarColumn(), TextColumn("{task.completed:.1f}/{task.total:.0f} s"),
+                               TextColumn("{task.fields[scans]} scans"), TimeElapsedColumn(), transient=True)
+            self._p.__enter__()
+            self._task = self._p.add_task("sim", total=self.total, scans=0)
+        return self
+
+    def update(self, t: float, scans: int):
+        if self._p is not None:
+            self._p.update(self._task, completed=min(t, self.total), scans=scans)
+
+    def __exit__(self, *exc):
+        if self._p is not None:
+            self._p.__exit__(*exc)
+        return False
