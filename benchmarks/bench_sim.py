@@ -54,7 +54,7 @@ def measure(world: str, backend: str, sweeps: int):
         t = time.perf_counter()
         sim.sweep()
         wall.append(time.perf_counter() - t)
-        cast.append(sim.lidar.sweep_cost_s)
+        cast.append(sim.lidar.sweep_cost_s + sim.lidar.record_cost_s)
     steps = sim.physics_steps - steps0
     physics_s = sum(wall) - sum(cast)
     # Pipelined: sweep k's static cast overlaps sweep k+1's physics (what `simulate` does).
@@ -62,13 +62,13 @@ def measure(world: str, backend: str, sweeps: int):
     t = time.perf_counter()
     for _ in range(sweeps):
         sim._record_sweep()
-        launched = sim.lidar.launch(overlap=True)
+        rec_s = sim.lidar.record_cost_s
+        launched = sim.lidar.launch()
         if pending is not None:
             pending.result()
-            crit.append(pending.cost_s)
+            crit.append(rec_s + pending.wait_s)
         pending = launched
     pending.result()
-    crit.append(pending.cost_s)
     pipe_wall = time.perf_counter() - t
     return {
         "sweep_med_ms": 1e3 * float(np.median(cast)),

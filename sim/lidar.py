@@ -65,13 +65,20 @@ class LidarConfig:
 
 @dataclass
 class SweepResult:
-    """One sweep: the Scan array, int32 object label per point, and T_world_lidar at the stamp."""
+    """One sweep: the Scan, int32 object label per point, and the true sensor poses.
+
+    ``T_world_lidar`` is the pose at the stamp; ``column_pos`` (C, 3) and ``column_rot``
+    (C, 3, 3) are the true sensor position and orientation at each column's firing time
+    (world frame), the column of a point being ``round(time * columns * rate)``.
+    """
 
     scan: np.ndarray
     labels: np.ndarray
     stamp: float
     T_world_lidar: np.ndarray
     geom_ids: np.ndarray  # int32 MuJoCo geom id per point (for truth bookkeeping)
+    column_pos: np.ndarray
+    column_rot: np.ndarray
 
 
 # ----------------------------------------------------------------- static scene
@@ -222,6 +229,11 @@ def _first_root(a, b, c):
     return np.where(ok & (t >= 0), t, np.inf)
 
 
+def _angle_dist(a, b):
+    """|a - b| wrapped to [0, pi] (radians)."""
+    return np.abs(np.mod(a - b + np.pi, 2.0 * np.pi) - np.pi)
+
+
 def _dot(a, b):
     return np.einsum("ij,ij->i", a, b)
 
@@ -233,8 +245,8 @@ def ray_primitive_distance(origins, dirs, types, sizes, centers, mats) -> np.nda
     as MuJoCo's geom_size, centers (N, 3), mats (N, 3, 3) geom-to-world rotations.
     Rays start outside the primitives (people keep out of the robot).
     """
-    o = np.einsum("nji,nj->ni", mats, origins - centers)  # geom frame
-    d = np.einsum("nji,nj->ni", mats, dirs)
+    o = ((origins - centers)[:, None, :] @ mats)[:, 0]  # geom frame
+    d = (dirs[:, None, :] @ mats)[:, 0]
     t = np.full(len(o), np.inf)
     sph = types == _SPHERE
     if np.any(sph):
@@ -262,20 +274,32 @@ def ray_primitive_distance(origins, dirs, types, sizes, centers, mats) -> np.nda
 
 # ------------------------------------------------------------------------ LiDAR
 
-class PendingSweep:
-    """A sweep whose recording is closed and whose casting may still run; see :meth:`Lidar.launch`."""
+@dataclass
+class _SweepRecord:
+    """What a sweep recorded: stamp, sensor poses and dynamic-geom poses after every physics step."""
 
-    def __init__(self, lidar: "Lidar", pos, dirs, win):
-        self.lidar, self.pos, self.dirs, self.win = lidar, pos, dirs, win
-        self.futures = None
-        self.static = None
-        self.dynamic = None
-        self._result = None
+    stamp: float
+    times: list
+    pos: list
+    rot: list
+    dyn_pos: list
+    dyn_mat: list
+    dyn_mask: np.ndarray | None = None
+
+
+class PendingSweep:
+    """A closed sweep whose casting may still be running; see :meth:`Lidar.launch`."""
+
+    def __init__(self, future=None, result: SweepResult | None = None):
+        self._future, self._result = future, result
+        self.wait_s = 0.0
 
     def result(self) -> SweepResult:
-        """Wait for the cast and build the scan (draws this sweep's noise)."""
+        """The sweep's scan (waits for the worker if needed)."""
         if self._result is None:
-            self._result = self.lidar._complete(self)
+            t0 = _perf()
+            self._result = self._future.result()
+            self.wait_s = _perf() - t0
         return self._result
 
 
@@ -284,11 +308,11 @@ class Lidar:
 
     Protocol per sweep: ``begin(time)`` at the stamp, then ``sample(time)`` after every
     physics step (kinematics current), then ``finish()`` -> :class:`SweepResult` once the
-    sweep period has elapsed. ``sample`` only records the sensor pose and the dynamic geoms'
-    poses; ``finish`` casts every column from its own interpolated pose, and casts the
-    columns fired in physics step j against the dynamic geoms as they were after step j.
-    ``geom_object`` maps geom id -> object id (-1 = none), ``geom_reflectivity`` geom id ->
-    reflectivity 0..1.
+    sweep period has elapsed (or ``launch()`` to process it on a worker thread). ``sample``
+    only records the sensor pose and the dynamic geoms' poses; processing casts every
+    column from its own interpolated pose, and casts the columns fired during physics step j
+    against the dynamic geoms as they were after step j. ``geom_object`` maps geom id ->
+    object id (-1 = none), ``geom_reflectivity`` geom id -> reflectivity 0..1.
     """
 
     def __init__(self, model, data, config: LidarConfig, site_name: str, rng: np.random.Generator,
@@ -309,77 +333,55 @@ class Lidar:
         self.geom_refl = np.asarray(geom_reflectivity, dtype=np.float64)
         self.cos_grazing = float(np.cos(np.deg2rad(config.grazing_dropout_deg)))
         self._embree = _EmbreeStatic(model, data) if config.backend == "embree" else None
+        if self._embree is None:
+            # The mujoco backend casts on its own MjData: static geoms never move, and casting
+            # may then run on the worker thread while the physics steps ``data``.
+            self._ray_data = mujoco.MjData(model)
+            mujoco.mj_kinematics(model, self._ray_data)
         self.dyn_geoms = np.flatnonzero(model.geom_group == DYNAMIC_GROUP)
         bad = [g for g in self.dyn_geoms if int(model.geom_type[g]) not in DYNAMIC_GEOM_TYPES]
         if bad:
             raise WorldError(f"dynamic geom {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, bad[0])!r}: only "
                              "spheres, ellipsoids and capsules can move (group 4)")
-        self.sweep_cost_s = 0.0
-        self._times: list[float] = []
+        self._dyn_type = model.geom_type[self.dyn_geoms].copy()
+        self._dyn_size = model.geom_size[self.dyn_geoms].copy()
+        self._dyn_rbound = model.geom_rbound[self.dyn_geoms].copy()
+        self._worker = None
+        self._rec: _SweepRecord | None = None
+        self.record_cost_s = 0.0  # main-thread time of the last sweep's begin/sample calls
+        self.sweep_cost_s = 0.0  # processing time of the last processed sweep
 
     @property
     def period(self) -> float:
         """Sweep period, seconds."""
         return self.sensor.period_s
 
-    # -- sweep protocol
+    # -- recording (main thread, between physics steps)
     def begin(self, time: float):
         """Start a sweep at ``time`` (the stamp); kinematics must be current."""
         t0 = _perf()
-        self.stamp = float(time)
-        self._times, self._pos, self._rot, self._dyn_pos, self._dyn_mat = [], [], [], [], []
+        self._rec = _SweepRecord(float(time), [], [], [], [], [])
         self._record(time)
-        self._dyn_mask = self._dynamic_mask()
-        self.sweep_cost_s = _perf() - t0
+        self._rec.dyn_mask = self._dynamic_mask(self._rec)
+        self.record_cost_s = _perf() - t0
 
     def sample(self, time: float):
         """Record the sensor pose (and the dynamic geoms' poses) after a physics step."""
         if self.cfg.distortion:
             t0 = _perf()
             self._record(time)
-            self.sweep_cost_s += _perf() - t0
+            self.record_cost_s += _perf() - t0
 
     def _record(self, time: float):
-        self._times.append(float(time))
-        self._pos.append(self.d.site_xpos[self.site].copy())
-        self._rot.append(self.d.site_xmat[self.site].reshape(3, 3).copy())
+        r, d = self._rec, self.d
+        r.times.append(float(time))
+        r.pos.append(d.site_xpos[self.site].copy())
+        r.rot.append(d.site_xmat[self.site].reshape(3, 3).copy())
         if len(self.dyn_geoms):
-            self._dyn_pos.append(self.d.geom_xpos[self.dyn_geoms].copy())
-            self._dyn_mat.append(self.d.geom_xmat[self.dyn_geoms].copy())
+            r.dyn_pos.append(d.geom_xpos[self.dyn_geoms].copy())
+            r.dyn_mat.append(d.geom_xmat[self.dyn_geoms].copy())
 
-    def _column_poses(self, cols: np.ndarray):
-        """Positions (K, 3) and rotations (K, 3, 3) of the sensor at the firing times of ``cols``.
-
-        Piecewise-linear interpolation between the recorded physics-step poses. Within one
-        2 ms step the sensor turns by a few milliradians at most, so interpolating the rotation
-        matrices linearly departs from slerp by < 1e-6 rad (theta^2 / 8), far below the beam
-        divergence; it is 4x cheaper than exp/log. Without distortion, the stamp pose.
-        """
-        if not self.cfg.distortion or len(self._times) == 1:
-            p0, R0 = self._pos[0], self._rot[0]
-            return np.broadcast_to(p0, (len(cols), 3)).copy(), np.broadcast_to(R0, (len(cols), 3, 3)).copy()
-        t = np.asarray(self._times)
-        tq = np.clip(self.stamp + self.col_t[cols], t[0], t[-1])
-        seg = np.clip(np.searchsorted(t, tq, side="right") - 1, 0, len(t) - 2)
-        u = (tq - t[seg]) / (t[seg + 1] - t[seg])
-        P = np.asarray(self._pos)
-        Rs = np.asarray(self._rot).reshape(-1, 9)
-        pos = P[seg] + u[:, None] * (P[seg + 1] - P[seg])
-        rot = (Rs[seg] + u[:, None] * (Rs[seg + 1] - Rs[seg])).reshape(-1, 3, 3)
-        return pos, rot
-
-    def _column_windows(self) -> np.ndarray:
-        """(columns,) index of the recorded physics state each column is cast against.
-
-        Column k fired at t_k belongs to the first state recorded at or after t_k (the state
-        after the physics step during which it fired); without distortion, state 0.
-        """
-        if not self.cfg.distortion:
-            return np.zeros(self.n_cols, dtype=np.int64)
-        t = np.asarray(self._times)
-        return np.minimum(np.searchsorted(t, self.stamp + self.col_t - 1e-12, side="left"), len(t) - 1)
-
-    def _dynamic_mask(self) -> np.ndarray:
+    def _dynamic_mask(self, rec: _SweepRecord) -> np.ndarray:
         """(columns,) bool: azimuths that may see a dynamic geom's bounding sphere during this sweep.
 
         Computed once at the stamp, with margins for a sweep's motion: people move < 0.3 m,
@@ -388,10 +390,8 @@ class Lidar:
         mask = np.zeros(self.n_cols, dtype=bool)
         if len(self.dyn_geoms) == 0:
             return mask
-        o = self.d.site_xpos[self.site]
-        R = self.d.site_xmat[self.site].reshape(3, 3)
-        rel = (self.d.geom_xpos[self.dyn_geoms] - o) @ R  # lidar frame at the stamp
-        radii = self.m.geom_rbound[self.dyn_geoms] + 0.3 * self.period / 0.1
+        rel = (rec.dyn_pos[0] - rec.pos[0]) @ rec.rot[0]  # lidar frame at the stamp
+        radii = self._dyn_rbound + 0.3 * self.period / 0.1
         dist_xy = np.hypot(rel[:, 0], rel[:, 1])
         reach = dist_xy - radii < self.sensor.max_range_m
         if not np.any(reach):
@@ -400,148 +400,51 @@ class Lidar:
         inside = dist_xy[reach] <= radii[reach]
         half = np.where(inside, np.pi, np.arcsin(np.clip(radii[reach] / np.maximum(dist_xy[reach], 1e-9), 0, 1)))
         half = half + 0.12 * self.period / 0.1
-        daz = np.abs(np.angle(np.exp(1j * (self.col_az[:, None] - az_c[None, :]))))
-        return np.any(daz <= half[None, :], axis=1)
+        return np.any(_angle_dist(self.col_az[:, None], az_c[None, :]) <= half[None, :], axis=1)
 
-    # -- casting (in finish)
-    def _multiray(self, origin, vec, mask, normals: bool):
-        n = len(vec)
-        dist = np.empty(n)
-        gid = np.empty(n, dtype=np.int32)
-        nrm = np.empty((n, 3)) if normals else None
-        mujoco.mj_multiRay(self.m, self.d, origin, np.ascontiguousarray(vec).ravel(), mask, 1, -1, gid, dist,
-                           None if nrm is None else nrm.ravel(), n, self.sensor.max_range_m + 1.0)
-        return dist, gid, nrm
-
-    def _cast_mujoco_static(self, pos, dirs, win):
-        """Static world by mj_multiRay, one call per physics window from the window's origin.
-
-        The range is corrected to each column's own origin o_c: a ray of the same direction
-        from o_c meets the same local plane at r + n.(o_w - o_c) / (n.d).
-        """
-        n = len(dirs)
-        dist = np.full(n, -1.0)
-        gid = np.full(n, -1, dtype=np.int32)
-        nrm = np.zeros((n, 3))
-        P = np.asarray(self._pos)
-        for w in np.unique(win):
-            cols = np.flatnonzero(win == w)
-            rays = (cols[:, None] * self.n_rings + np.arange(self.n_rings)).ravel()
-            vec = dirs[rays]
-            d_w, g_w, n_w = self._multiray(P[w], vec, _STATIC_MASK, normals=True)
-            o_c = np.repeat(pos[cols], self.n_rings, axis=0)
-            ndotd = (n_w * vec).sum(axis=1)
-            ok = (g_w >= 0) & (np.abs(ndotd) > 1e-9)
-            corr = np.zeros(len(rays))
-            corr[ok] = ((n_w[ok] * (P[w] - o_c[ok])).sum(axis=1)) / ndotd[ok]
-            dist[rays] = np.where(ok, d_w + corr, -1.0)
-            gid[rays] = np.where(ok, g_w, -1)
-            nrm[rays] = n_w
-        return dist, gid, nrm
-
-    def _cast_dynamic(self, pos, rot, dirs, win):
-        """Dynamic geoms (people) against each column's own origin, as they were in its window.
-
-        Culling per column: a dynamic geom is tested on a column's 16 rays only when its
-        bounding sphere (as recorded after the column's physics step) spans the column's azimuth.
-        Intersection is exact ray-vs-primitive (:func:`ray_primitive_distance`).
-        """
-        n = len(dirs)
-        dist = np.full(n, -1.0)
-        gid = np.full(n, -1, dtype=np.int32)
-        cand = np.flatnonzero(self._dyn_mask)
-        if len(cand) == 0:
-            return dist, gid
-        DP = np.asarray(self._dyn_pos)  # (W, G, 3)
-        DM = np.asarray(self._dyn_mat)  # (W, G, 9)
-        w = win[cand]
-        rel = np.einsum("kgj,kji->kgi", DP[w] - pos[cand][:, None, :], rot[cand])  # lidar frame (K, G, 3)
-        rb = self.m.geom_rbound[self.dyn_geoms]
-        dxy = np.hypot(rel[..., 0], rel[..., 1])
-        half = np.where(dxy > rb, np.arcsin(np.clip(rb / np.maximum(dxy, 1e-9), 0.0, 1.0)), np.pi)
-        az = np.arctan2(rel[..., 1], rel[..., 0])
-        daz = np.abs(np.angle(np.exp(1j * (self.col_az[cand][:, None] - az))))
-        near = (daz <= half + self.sensor.column_step_rad) & (dxy - rb < self.sensor.max_range_m)
-        kk, gg = np.nonzero(near)  # (column, geom) pairs
-        if len(kk) == 0:
-            return dist, gid
-        # ... and per ring: the beam elevation must fall within the sphere's elevation span.
-        d3 = np.linalg.norm(rel[kk, gg], axis=1)
-        el_c = np.arcsin(np.clip(rel[kk, gg, 2] / np.maximum(d3, 1e-9), -1.0, 1.0))
-        el_half = np.where(d3 > rb[gg], np.arcsin(np.clip(rb[gg] / np.maximum(d3, 1e-9), 0.0, 1.0)), np.pi)
-        ok = np.abs(self._ring_el[None, :] - el_c[:, None]) <= (el_half + 0.01)[:, None]
-        pair, ring = np.nonzero(ok)
-        if len(pair) == 0:
-            return dist, gid
-        cols = cand[kk[pair]]
-        rays = cols * self.n_rings + ring
-        geom_slot = gg[pair]
-        wk = w[kk[pair]]
-        t = ray_primitive_distance(
-            pos[cols], dirs[rays],
-            self.m.geom_type[self.dyn_geoms][geom_slot], self.m.geom_size[self.dyn_geoms][geom_slot],
-            DP[wk, geom_slot], DM[wk, geom_slot].reshape(-1, 3, 3))
-        hit = np.isfinite(t)
-        rays, t, geom_slot = rays[hit], t[hit], geom_slot[hit]
-        # Keep the nearest hit per ray.
-        order = np.lexsort((t, rays))
-        rays, t, geom_slot = rays[order], t[order], geom_slot[order]
-        first = np.ones(len(rays), dtype=bool)
-        first[1:] = rays[1:] != rays[:-1]
-        dist[rays[first]] = t[first]
-        gid[rays[first]] = self.dyn_geoms[geom_slot[first]]
-        return dist, gid
-
+    # -- processing (inline, or on the single FIFO worker)
     def finish(self) -> SweepResult:
-        """Close the sweep and return its :class:`SweepResult` (cast, merge, noise, drop-outs).
+        """Close the sweep and process it now (cast, merge, noise, drop-outs) -> :class:`SweepResult`."""
+        rec, self._rec = self._rec, None
+        return self._process(rec, split=True)
 
-        ``sweep_cost_s`` then holds the wall time this sweep's LiDAR work took (physics excluded).
+    def launch(self) -> PendingSweep:
+        """Close the sweep and process it on a worker thread while the caller steps on.
+
+        Sweeps are processed one at a time in launch order on a single worker, so the random
+        numbers are drawn in the same order as with :meth:`finish` and the scans are identical.
+        Do not mix ``finish`` and ``launch`` while launched sweeps are pending.
         """
-        return self.launch(overlap=False).result()
+        from concurrent.futures import ThreadPoolExecutor
 
-    def launch(self, overlap: bool = True) -> "PendingSweep":
-        """Close the sweep's recording and start its ray casting; :meth:`PendingSweep.result` finishes it.
+        if self._worker is None:
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="lidar")
+        rec, self._rec = self._rec, None
+        return PendingSweep(future=self._worker.submit(self._process, rec, False))
 
-        With ``overlap`` the static-world cast runs on a worker thread while the caller steps
-        the physics of the next sweep (the bench's two cores). Results are identical either way:
-        all random numbers are drawn in ``result()``, which must be called in sweep order.
-        """
-        t0 = _perf()
-        n = self.n_cols * self.n_rings
-        pos, rot = self._column_poses(np.arange(self.n_cols))
-        dirs = (self.dirs_local @ np.swapaxes(rot, 1, 2)).reshape(n, 3)
-        win = self._column_windows()
-        p = PendingSweep(self, pos, dirs, win)
-        if self._embree is not None:
-            p.futures = self._embree.submit(pos, self.n_rings, dirs, split=not overlap)
-        else:
-            p.static = self._cast_mujoco_static(pos, dirs, win)
-        if len(self.dyn_geoms):
-            p.dynamic = self._cast_dynamic(pos, rot, dirs, win)
-        p.T_world_lidar = np.eye(4)
-        p.T_world_lidar[:3, :3], p.T_world_lidar[:3, 3] = self._rot[0], self._pos[0]
-        p.stamp = self.stamp
-        p.cost_s = self.sweep_cost_s + (_perf() - t0)
-        if len(self.dyn_geoms):
-            p.dyn_pos, p.dyn_mat = np.asarray(self._dyn_pos), np.asarray(self._dyn_mat)
-        return p
-
-    def _complete(self, p: "PendingSweep") -> SweepResult:
+    def _process(self, rec: _SweepRecord, split: bool) -> SweepResult:
         t0 = _perf()
         s = self.sensor
         n = self.n_cols * self.n_rings
-        dirs = p.dirs
-        if p.futures is not None:
-            dist, gid, nrm = self._embree.collect(p.futures, s.max_range_m + 1.0)
+        pos, rot = self._column_poses(rec)
+        dirs = (self.dirs_local @ np.swapaxes(rot, 1, 2)).reshape(n, 3)
+        win = self._column_windows(rec)
+        if self._embree is not None:
+            futures = self._embree.submit(pos, self.n_rings, dirs, split=split)
         else:
-            dist, gid, nrm = p.static
-        if p.dynamic is not None:
-            dyn_dist, dyn_gid = p.dynamic
+            static = self._cast_mujoco_static(rec, pos, dirs, win)
+        if len(self.dyn_geoms):
+            dyn_dist, dyn_gid = self._cast_dynamic(rec, pos, rot, dirs, win)
+        if self._embree is not None:
+            dist, gid, nrm = self._embree.collect(futures, s.max_range_m + 1.0)
+        else:
+            dist, gid, nrm = static
+        if len(self.dyn_geoms):
             dyn = (dyn_gid >= 0) & ((dist < 0) | (dyn_dist < dist))
             if np.any(dyn):
                 dist[dyn] = dyn_dist[dyn]
                 gid[dyn] = dyn_gid[dyn]
-                nrm[dyn] = self._dynamic_normals(np.flatnonzero(dyn), dirs, dyn_dist, dyn_gid, p)
+                nrm[dyn] = self._dynamic_normals(rec, np.flatnonzero(dyn), dirs, dyn_dist, dyn_gid, pos, win)
         hit = (gid >= 0) & (dist >= s.min_range_m) & (dist <= s.max_range_m)
         if self.cfg.dropout_prob > 0:
             hit &= self.rng.random(n) >= self.cfg.dropout_prob
@@ -557,23 +460,136 @@ class Lidar:
         scan["intensity"] = np.clip(self.geom_refl[g] * cos_inc, 0.0, 1.0)
         scan["ring"] = (idx % self.n_rings).astype(np.uint16)
         scan["time"] = self.col_t[idx // self.n_rings]
-        p.cost_s += _perf() - t0
-        self.sweep_cost_s = p.cost_s
-        return SweepResult(scan=scan, labels=self.geom_object[g], stamp=p.stamp, T_world_lidar=p.T_world_lidar,
-                           geom_ids=g.astype(np.int32))
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = rec.rot[0], rec.pos[0]
+        self.sweep_cost_s = _perf() - t0
+        return SweepResult(scan=scan, labels=self.geom_object[g], stamp=rec.stamp, T_world_lidar=T,
+                           geom_ids=g.astype(np.int32), column_pos=pos, column_rot=rot)
 
-    def _dynamic_normals(self, rays, dirs, dyn_dist, dyn_gid, p: "PendingSweep") -> np.ndarray:
+    def _column_poses(self, rec: _SweepRecord):
+        """Positions (C, 3) and rotations (C, 3, 3) of the sensor at every column's firing time.
+
+        Piecewise-linear interpolation between the recorded physics-step poses. Within one
+        2 ms step the sensor turns by a few milliradians at most, so interpolating the rotation
+        matrices linearly departs from slerp by < 1e-6 rad (theta^2 / 8), far below the beam
+        divergence; it is 4x cheaper than exp/log. Without distortion, the stamp pose.
+        """
+        if not self.cfg.distortion or len(rec.times) == 1:
+            return (np.broadcast_to(rec.pos[0], (self.n_cols, 3)).copy(),
+                    np.broadcast_to(rec.rot[0], (self.n_cols, 3, 3)).copy())
+        t = np.asarray(rec.times)
+        tq = np.clip(rec.stamp + self.col_t, t[0], t[-1])
+        seg = np.clip(np.searchsorted(t, tq, side="right") - 1, 0, len(t) - 2)
+        u = (tq - t[seg]) / (t[seg + 1] - t[seg])
+        P = np.asarray(rec.pos)
+        Rs = np.asarray(rec.rot).reshape(-1, 9)
+        pos = P[seg] + u[:, None] * (P[seg + 1] - P[seg])
+        rot = (Rs[seg] + u[:, None] * (Rs[seg + 1] - Rs[seg])).reshape(-1, 3, 3)
+        return pos, rot
+
+    def _column_windows(self, rec: _SweepRecord) -> np.ndarray:
+        """(columns,) index of the recorded physics state each column is cast against.
+
+        Column k fired at t_k belongs to the first state recorded at or after t_k (the state
+        after the physics step during which it fired); without distortion, state 0.
+        """
+        if not self.cfg.distortion:
+            return np.zeros(self.n_cols, dtype=np.int64)
+        t = np.asarray(rec.times)
+        return np.minimum(np.searchsorted(t, rec.stamp + self.col_t - 1e-12, side="left"), len(t) - 1)
+
+    def _cast_mujoco_static(self, rec: _SweepRecord, pos, dirs, win):
+        """Static world by mj_multiRay, one call per physics window from the window's origin.
+
+        The range is corrected to each column's own origin o_c: a ray of the same direction
+        from o_c meets the same local plane at r + n.(o_w - o_c) / (n.d).
+        """
+        n = len(dirs)
+        dist = np.full(n, -1.0)
+        gid = np.full(n, -1, dtype=np.int32)
+        nrm = np.zeros((n, 3))
+        P = np.asarray(rec.pos)
+        for w in np.unique(win):
+            cols = np.flatnonzero(win == w)
+            rays = (cols[:, None] * self.n_rings + np.arange(self.n_rings)).ravel()
+            vec = np.ascontiguousarray(dirs[rays])
+            k = len(rays)
+            d_w = np.empty(k)
+            g_w = np.empty(k, dtype=np.int32)
+            n_w = np.empty((k, 3))
+            mujoco.mj_multiRay(self.m, self._ray_data, P[w], vec.ravel(), _STATIC_MASK, 1, -1, g_w, d_w, n_w.ravel(),
+                               k, self.sensor.max_range_m + 1.0)
+            o_c = np.repeat(pos[cols], self.n_rings, axis=0)
+            ndotd = np.einsum("ij,ij->i", n_w, vec)
+            ok = (g_w >= 0) & (np.abs(ndotd) > 1e-9)
+            corr = np.zeros(k)
+            corr[ok] = np.einsum("ij,ij->i", n_w[ok], P[w] - o_c[ok]) / ndotd[ok]
+            dist[rays] = np.where(ok, d_w + corr, -1.0)
+            gid[rays] = np.where(ok, g_w, -1)
+            nrm[rays] = n_w
+        return dist, gid, nrm
+
+    def _cast_dynamic(self, rec: _SweepRecord, pos, rot, dirs, win):
+        """Dynamic geoms (people) against each column's own origin, as they were in its window.
+
+        Culling: a dynamic geom is tested on a column's rays only when its bounding sphere (as
+        recorded after the column's physics step) spans the column's azimuth and the ring's
+        elevation. Intersection is exact ray-vs-primitive (:func:`ray_primitive_distance`).
+        """
+        n = len(dirs)
+        dist = np.full(n, -1.0)
+        gid = np.full(n, -1, dtype=np.int32)
+        cand = np.flatnonzero(rec.dyn_mask)
+        if len(cand) == 0:
+            return dist, gid
+        DP = np.asarray(rec.dyn_pos)  # (W, G, 3)
+        DM = np.asarray(rec.dyn_mat)  # (W, G, 9)
+        w = win[cand]
+        rel = (DP[w] - pos[cand][:, None, :]) @ rot[cand]  # lidar frame (K, G, 3)
+        rb = self._dyn_rbound
+        dxy = np.hypot(rel[..., 0], rel[..., 1])
+        half = np.where(dxy > rb, np.arcsin(np.clip(rb / np.maximum(dxy, 1e-9), 0.0, 1.0)), np.pi)
+        az = np.arctan2(rel[..., 1], rel[..., 0])
+        daz = _angle_dist(self.col_az[cand][:, None], az)
+        near = (daz <= half + self.sensor.column_step_rad) & (dxy - rb < self.sensor.max_range_m)
+        kk, gg = np.nonzero(near)  # (column, geom) pairs
+        if len(kk) == 0:
+            return dist, gid
+        d3 = np.linalg.norm(rel[kk, gg], axis=1)
+        el_c = np.arcsin(np.clip(rel[kk, gg, 2] / np.maximum(d3, 1e-9), -1.0, 1.0))
+        el_half = np.where(d3 > rb[gg], np.arcsin(np.clip(rb[gg] / np.maximum(d3, 1e-9), 0.0, 1.0)), np.pi)
+        ok = np.abs(self._ring_el[None, :] - el_c[:, None]) <= (el_half + 0.01)[:, None]
+        pair, ring = np.nonzero(ok)
+        if len(pair) == 0:
+            return dist, gid
+        cols = cand[kk[pair]]
+        rays = cols * self.n_rings + ring
+        slot = gg[pair]
+        wk = w[kk[pair]]
+        t = ray_primitive_distance(pos[cols], dirs[rays], self._dyn_type[slot], self._dyn_size[slot],
+                                   DP[wk, slot], DM[wk, slot].reshape(-1, 3, 3))
+        hit = np.isfinite(t)
+        rays, t, slot = rays[hit], t[hit], slot[hit]
+        order = np.lexsort((t, rays))  # nearest hit per ray first
+        rays, t, slot = rays[order], t[order], slot[order]
+        first = np.ones(len(rays), dtype=bool)
+        first[1:] = rays[1:] != rays[:-1]
+        dist[rays[first]] = t[first]
+        gid[rays[first]] = self.dyn_geoms[slot[first]]
+        return dist, gid
+
+    def _dynamic_normals(self, rec, rays, dirs, dyn_dist, dyn_gid, col_pos, win) -> np.ndarray:
         """Unit outward surface normals (world) at the dynamic hits of ``rays``."""
         g = dyn_gid[rays]
         cols = rays // self.n_rings
         slot = np.searchsorted(self.dyn_geoms, g)
-        w = p.win[cols]
-        c = p.dyn_pos[w, slot]
-        R = p.dyn_mat[w, slot].reshape(-1, 3, 3)
-        hp = p.pos[cols] + dyn_dist[rays][:, None] * dirs[rays]
+        w = win[cols]
+        c = np.asarray(rec.dyn_pos)[w, slot]
+        R = np.asarray(rec.dyn_mat)[w, slot].reshape(-1, 3, 3)
+        hp = col_pos[cols] + dyn_dist[rays][:, None] * dirs[rays]
         p = np.einsum("nji,nj->ni", R, hp - c)  # geom frame
-        size = self.m.geom_size[g]
-        typ = self.m.geom_type[g]
+        size = self._dyn_size[slot]
+        typ = self._dyn_type[slot]
         ell = typ == _ELLIPSOID
         p[ell] /= size[ell] ** 2
         cap = typ == _CAPSULE
@@ -582,9 +598,10 @@ class Lidar:
         return nw / np.maximum(np.linalg.norm(nw, axis=1, keepdims=True), 1e-12)
 
     def _truncated_noise(self, n: int) -> np.ndarray:
+        """n range errors: N(0, sigma) truncated to +-clip by resampling (float32, metres)."""
         sigma, clip = self.cfg.noise_sigma_m, self.cfg.noise_clip_m
         if sigma == 0:
-            return np.zeros(n)
+            return np.zeros(n, dtype=np.float32)
         x = self.rng.standard_normal(n, dtype=np.float32) * np.float32(sigma)
         bad = np.flatnonzero(np.abs(x) > clip)
         while len(bad):

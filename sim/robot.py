@@ -4,8 +4,8 @@ The model is ``worlds/robots/crawler.xml``: chassis 1.185 x 0.765 x 0.395 m, 0.2
 ground clearance, 0.15 m wide tracks, 120 kg. Each track is 9 driven wheels (7 sprung,
 overlapping road wheels and a raised front and rear idler) coupled like a belt, with
 velocity actuators. It moves only through physics: the caller sets wheel speeds (or a
-twist), MuJoCo does the rest. It climbs a 0.15 m step (0.17 m with a run-up of speed
->= 0.15 m/s) and a 30 deg slope; the design notes are in the XML header.
+twist), MuJoCo does the rest. It climbs the paper's 0.15 m step (tests: up to 0.22 m)
+and a 30 deg slope; the design and tuning notes are in the XML header.
 
 Typical use::
 
@@ -42,7 +42,9 @@ from sim.world import WORLDS_DIR
 __all__ = [
     "CRAWLER_XML",
     "CHASSIS_TOP_Z_M",
+    "ROBOT_GEOM_GROUP",
     "CrawlerParams",
+    "load_crawler_spec",
     "add_crawler",
     "Crawler",
     "RouteController",
@@ -81,7 +83,9 @@ class CrawlerParams:
     max_speed_mps           |v| limit of ``Crawler.set_twist``.
     max_yaw_rate            |omega| limit of ``Crawler.set_twist``, rad/s.
     payload_kg              extra mass on the deck (paper: max load 100 kg), CoM 0.1 m above the top.
-    track_friction          sliding friction of the track wheels (MuJoCo uses the max of the pair).
+    track_friction          sliding friction of the tracks on the world (rubber on rock). The
+                            wheels have geom priority 1, so this value is used for the pair,
+                            not the max of both; a world geom with priority >= 2 overrides it.
     track_separation_factor effective / geometric track separation for the skid-steer mapping
                             (lateral track slip makes a skid-steer vehicle turn slower than
                             the ideal differential-drive mapping; calibrated on flat ground).
@@ -91,8 +95,8 @@ class CrawlerParams:
     max_speed_mps: float = 1.5
     max_yaw_rate: float = 1.0
     payload_kg: float = 0.0
-    track_friction: float = 1.0
-    track_separation_factor: float = 1.9
+    track_friction: float = 0.8
+    track_separation_factor: float = 1.8
 
     def __post_init__(self):
         checks = {
@@ -133,7 +137,7 @@ def load_crawler_spec(params: CrawlerParams | None = None) -> mujoco.MjSpec:
         m = params.payload_kg
         lx, ly, lz = 0.6, 0.4, 0.2
         child.body("crawler").add_body(
-            name="payload", pos=[0.0, 0.0, CHASSIS_TOP_Z_M + lz / 2.0], mass=m,
+            name="payload", pos=[0.0, 0.0, CHASSIS_TOP_Z_M + lz / 2.0], ipos=[0.0, 0.0, 0.0], mass=m,
             inertia=[m * (ly**2 + lz**2) / 12, m * (lx**2 + lz**2) / 12, m * (lx**2 + ly**2) / 12],
             explicitinertial=True)
     return child
@@ -291,6 +295,12 @@ class Crawler:
 
 # -------------------------------------------------------------------- route control
 
+#: Corner cut / lookahead of pure pursuit on a polyline corner, by turn angle (deg); measured
+#: with an ideal unicycle at constant speed and lookahead (as tests/sim/test_robot.py::_unicycle).
+_CORNER_CUT_PER_LOOKAHEAD = (np.array([0.0, 20.0, 45.0, 60.0, 90.0, 120.0, 150.0, 180.0]),
+                             np.array([0.0, 0.067, 0.141, 0.176, 0.213, 0.245, 0.45, 0.6]))
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -311,14 +321,16 @@ class RouteController:
     """Pure pursuit along a 2-D polyline with a speed profile; reads only the pose it is given.
 
     The lookahead point lies ``L`` metres of arc length ahead of the robot's projection on
-    the route, ``L = clip(lookahead_gain_s * v, min_lookahead_m, lookahead_m)``. The speed
+    the route, ``L = clip(lookahead_gain_s * v, min_lookahead_m, lookahead_m)``
+    (``min_lookahead_m`` defaults to min(0.35 m, lookahead_m)). The speed
     set-point ``speed_mps`` is limited by
 
     * the curvature of the pursuit arc (``max_lat_accel_mps2`` and ``max_yaw_rate``),
-    * every corner ahead: a corner of turn angle theta is taken with the lookahead whose
-      corner cut ``L/2 * tan(theta/4)`` is ``max_corner_cut_m``, at the speed that gives
-      that lookahead and respects the lateral-acceleration and yaw-rate limits on the
-      resulting arc; the approach is a constant-deceleration ramp,
+    * every corner: a corner of turn angle theta is taken with the lookahead whose corner
+      cut (about 0.21 L at 90 deg, see ``_CORNER_CUT_PER_LOOKAHEAD``) is
+      ``max_corner_cut_m``, at the speed that gives that lookahead and respects the
+      lateral-acceleration and yaw-rate limits on the pursuit arc, from a
+      constant-deceleration ramp to one lookahead before the corner until one after it,
     * the distance left to the final waypoint (the robot stops there), and
     * ``max_accel_mps2`` / ``max_decel_mps2`` on the commanded speed.
 
@@ -333,7 +345,7 @@ class RouteController:
     """
 
     def __init__(self, waypoints, speed_mps: float, lookahead_m: float = 1.0, *,
-                 min_lookahead_m: float = 0.35, lookahead_gain_s: float = 1.0,
+                 min_lookahead_m: float | None = None, lookahead_gain_s: float = 1.0,
                  max_accel_mps2: float = 0.4, max_decel_mps2: float = 0.6,
                  max_lat_accel_mps2: float = 0.4, max_yaw_rate: float = 1.0,
                  max_corner_cut_m: float = 0.08, pivot_angle_rad: float = math.radians(60.0),
@@ -347,6 +359,11 @@ class RouteController:
         w = w[keep]
         if len(w) < 2:
             raise ConfigError("waypoints must contain at least two distinct points")
+        if min_lookahead_m is None:
+            min_lookahead_m = min(0.35, lookahead_m) if lookahead_m > 0 else 0.35
+        if not (isinstance(lookahead_gain_s, (int, float)) and math.isfinite(lookahead_gain_s)
+                and lookahead_gain_s >= 0):
+            raise ConfigError(f"RouteController lookahead_gain_s must be >= 0 s, got {lookahead_gain_s!r}")
         positive = dict(speed_mps=speed_mps, lookahead_m=lookahead_m, min_lookahead_m=min_lookahead_m,
                         max_accel_mps2=max_accel_mps2, max_decel_mps2=max_decel_mps2,
                         max_lat_accel_mps2=max_lat_accel_mps2, max_yaw_rate=max_yaw_rate,
@@ -388,8 +405,8 @@ class RouteController:
             theta = abs(_wrap(h1 - h0))
             if theta < math.radians(1.0):
                 continue
-            corners.append((self._s0[k], self._corner_speed(theta)))
-        self._corners = np.array(corners, dtype=np.float64).reshape(-1, 2)
+            corners.append((self._s0[k], *self._corner(theta)))
+        self._corners = np.array(corners, dtype=np.float64).reshape(-1, 3)  # s, speed, lookahead
 
         self._seg: int | None = None  # segment of the last projection
         self._s = 0.0                 # arc length of the last projection
@@ -405,15 +422,15 @@ class RouteController:
     def _lookahead(self, v: float) -> float:
         return float(np.clip(self.lookahead_gain_s * v, self.min_lookahead_m, self.lookahead_m))
 
-    def _corner_speed(self, theta: float) -> float:
-        """Speed for a corner of turn angle ``theta`` (rad) with the corner cut bounded."""
-        L = float(np.clip(2.0 * self.max_corner_cut_m / math.tan(theta / 4.0),
-                          self.min_lookahead_m, self.lookahead_m))
-        radius = 0.5 * L / math.tan(min(theta, math.radians(175.0)) / 2.0)
+    def _corner(self, theta: float) -> tuple[float, float]:
+        """(speed, lookahead) for a corner of turn angle ``theta`` (rad) with a bounded cut."""
+        ratio = float(np.interp(math.degrees(theta), *_CORNER_CUT_PER_LOOKAHEAD))
+        L = float(np.clip(self.max_corner_cut_m / ratio, self.min_lookahead_m, self.lookahead_m))
+        radius = L / (2.0 * math.sin(min(theta, math.pi) / 2.0))  # tightest pursuit arc
         v = min(self.speed_mps, math.sqrt(self.max_lat_accel_mps2 * radius), self.max_yaw_rate * radius)
         if self.lookahead_gain_s > 0.0:
             v = min(v, L / self.lookahead_gain_s)
-        return max(v, self.min_speed_mps)
+        return max(v, self.min_speed_mps), L
 
     # -- geometry
     def _project(self, p: np.ndarray) -> None:
@@ -503,9 +520,12 @@ class RouteController:
         # acceleration limit so the deceleration limit never cuts them short.
         a = min(self.max_accel_mps2, self.max_decel_mps2)
         if len(self._corners):
-            ahead = self._corners[self._corners[:, 0] > self._s]
-            if len(ahead):
-                v_target = min(v_target, float(np.min(np.sqrt(ahead[:, 1] ** 2 + 2.0 * a * (ahead[:, 0] - self._s)))))
+            # A corner holds its speed from one corner lookahead before it (where the pursuit
+            # starts turning) to one after it, with a braking ramp before that zone.
+            near = self._corners[self._corners[:, 0] + self._corners[:, 2] > self._s]
+            if len(near):
+                to_go = np.maximum(near[:, 0] - near[:, 2] - self._s, 0.0)
+                v_target = min(v_target, float(np.min(np.sqrt(near[:, 1] ** 2 + 2.0 * a * to_go))))
         v_target = min(v_target, math.sqrt(2.0 * a * max(remaining - self.stop_distance_m, 0.0)))
         v_target = max(v_target, self.min_speed_mps)
         if v_target > self._v:

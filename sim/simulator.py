@@ -25,7 +25,7 @@ from sim.world import PHYSICS_TIMESTEP_S, assemble_world, load_world
 __all__ = ["Simulation", "SimSummary", "simulate", "WARMUP_S"]
 
 WARMUP_S = 0.5
-CONTROL_EVERY_STEPS = 5  # 100 Hz route controller
+CONTROL_EVERY_STEPS = 10  # 50 Hz route controller
 
 
 @dataclass
@@ -91,8 +91,6 @@ class Simulation:
         if self.pedestrians is not None:
             self.pedestrians.update(d.time)
         mujoco.mj_kinematics(m, d)
-        if not np.all(np.isfinite(d.qpos)):
-            raise SimulationError(f"physics diverged at t={d.time:.3f} s (NaN state)")
 
     def warmup(self, seconds: float = WARMUP_S):
         """Let the robot settle on the ground with the tracks stopped."""
@@ -116,6 +114,8 @@ class Simulation:
         while d.time < end:
             self._step()
             self.lidar.sample(d.time)
+        if not np.all(np.isfinite(d.qpos)):
+            raise SimulationError(f"physics diverged during the sweep at t={stamp:.3f} s (NaN state)")
 
     def sweep(self) -> SweepResult:
         """Simulate one LiDAR period and return the scan taken during it."""
@@ -144,7 +144,7 @@ class Simulation:
         pending = None
         while not self.finished(t0):
             self._record_sweep()
-            launched = self.lidar.launch(overlap=True)
+            launched = self.lidar.launch()
             if pending is not None and on_sweep is not None:
                 on_sweep(pending.result(), self)
             pending = launched

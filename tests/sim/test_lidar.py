@@ -31,7 +31,7 @@ def world_rays(sim: Simulation, res):
     """Per point: origin and unit direction in the world at the point's firing time (truth)."""
     lidar = sim.lidar
     cols = np.rint(res.scan["time"] / (lidar.period / lidar.n_cols)).astype(int)
-    pos, rot = lidar._column_poses(np.arange(lidar.n_cols))
+    pos, rot = res.column_pos, res.column_rot
     local = scan_xyz(res.scan)
     rng = np.linalg.norm(local, axis=1)
     d_local = local / rng[:, None]
@@ -123,7 +123,7 @@ def test_rolling_sweep_distance_driven(distortion):
     rng = np.linalg.norm(scan_xyz(res.scan), axis=1)
     first = rng[ring & (col == 0)][0]
     last = rng[ring & (col == lidar.n_cols - 1)][0]
-    pos, _ = lidar._column_poses(np.array([0, lidar.n_cols - 1]))
+    pos = res.column_pos[[0, lidar.n_cols - 1]]
     if distortion:
         driven = pos[1, 0] - pos[0, 0]  # the wall behind is x = const; the robot drives +x
         assert driven > 0.08

@@ -14,13 +14,15 @@
   Tracks. Each track is 9 driven wheels of radius 0.125 m (ellipsoids 0.25 m in
   diameter and 0.15 m wide: one contact point each keeps mj_step cheap):
   7 overlapping road wheels at 0.1467 m pitch (the belt's underside has 24 mm
-  scallops) and a raised front and rear idler (axle 0.24 m above the ground, flush
-  with the chassis ends) that meets a step edge below its axle like the sloped front run
-  of a real track.
+  scallops) and a raised front and rear idler (axle 0.24 m above the ground, front 8 mm
+  inside the chassis ends) that meets a step edge below its axle like the sloped front
+  run of a real track. In tests it climbs the paper's 0.15 m step and up to 0.22 m; the
+  bumpers (0.25-0.395 m) stop anything taller.
   Road wheels are sprung (4000 N/m each, preloaded to zero static sag, ~0.7 of critical
   damping): a rigid row of wheels on stiff contacts carries its load at whichever wheels
   MuJoCo's solver picks (in a skid turn, the end wheels), which makes turning far too
-  hard; springs give the even load of a real track (skid-steer ICR factor ~1.8, see
+  hard; springs give the even load of a real track (skid-steer ICR factor ~1.8 on flat
+  ground with track friction 0.8, see
   CrawlerParams.track_separation_factor) and let the wheels follow bumps and edges.
   The payload sags the springs by about 1.8 mm per 10 kg.
 
@@ -50,13 +52,16 @@
 
   <default>
     <default class="crawler">
-      <geom group="3" contype="2" conaffinity="1" condim="3" friction="1.0 0.005 0.0001"
+      <geom group="3" contype="2" conaffinity="1" condim="3" friction="0.8 0.005 0.0001"
             rgba="0.85 0.55 0.1 1"/>
       <site group="3"/>
       <default class="wheel">
         <!-- armature: motor rotor inertia reflected through the gearbox -->
         <joint type="hinge" axis="0 1 0" armature="0.05" damping="0.05"/>
+        <!-- track-ground friction: priority 1 makes the track's own friction the pair's
+             (rubber on rock; a world geom with priority > 1 can still override it) -->
         <geom type="ellipsoid" size="0.125 0.075 0.125" mass="1.2"
+              friction="0.8 0.005 0.0001" priority="1"
               rgba="0.15 0.15 0.15 1"/>
       </default>
       <default class="suspension">
@@ -83,13 +88,21 @@
       <!-- track guards over the upper run of each track (collide with walls, never the floor) -->
       <geom name="left_guard" type="box" size="0.45 0.075 0.02" pos="0 0.3075 0.375"/>
       <geom name="right_guard" type="box" size="0.45 0.075 0.02" pos="0 -0.3075 0.375"/>
+      <!-- bumpers flush with the chassis ends, over the idlers: a wall or a person meets a
+           low-friction plate (priority: its friction wins) instead of a driven idler above
+           its axle, which would climb the wall and flip the robot; steps up to 0.25 m
+           still meet the idlers -->
+      <geom name="front_bumper" type="box" size="0.0125 0.3825 0.0725" pos="0.58 0 0.3225"
+            friction="0.2 0.005 0.0001" priority="1"/>
+      <geom name="rear_bumper" type="box" size="0.0125 0.3825 0.0725" pos="-0.58 0 0.3225"
+            friction="0.2 0.005 0.0001" priority="1"/>
       <!-- LiDAR mast (lidar_height_m above the chassis top), VLP-16-sized puck at the site -->
       <geom name="mast" type="cylinder" size="0.02 0.157" pos="0 0 0.552"/>
       <geom name="lidar_puck" type="cylinder" size="0.0515 0.036" pos="0 0 0.745"
             rgba="0.3 0.3 0.35 1"/>
       <site name="lidar" pos="0 0 0.745" size="0.02"/>
       <!-- left track: rear idler, road wheels rear to front, front idler -->
-      <body name="left_idler_rear" pos="-0.4675 0.3075 0.24000">
+      <body name="left_idler_rear" pos="-0.4595 0.3075 0.24000">
         <joint name="left_idler_rear" class="wheel"/>
         <geom name="left_idler_rear" class="wheel"/>
       </body>
@@ -128,12 +141,12 @@
         <joint name="left_road6" class="wheel"/>
         <geom name="left_road6" class="wheel"/>
       </body>
-      <body name="left_idler_front" pos="0.4675 0.3075 0.24000">
+      <body name="left_idler_front" pos="0.4595 0.3075 0.24000">
         <joint name="left_idler_front" class="wheel"/>
         <geom name="left_idler_front" class="wheel"/>
       </body>
       <!-- right track: rear idler, road wheels rear to front, front idler -->
-      <body name="right_idler_rear" pos="-0.4675 -0.3075 0.24000">
+      <body name="right_idler_rear" pos="-0.4595 -0.3075 0.24000">
         <joint name="right_idler_rear" class="wheel"/>
         <geom name="right_idler_rear" class="wheel"/>
       </body>
@@ -172,7 +185,7 @@
         <joint name="right_road6" class="wheel"/>
         <geom name="right_road6" class="wheel"/>
       </body>
-      <body name="right_idler_front" pos="0.4675 -0.3075 0.24000">
+      <body name="right_idler_front" pos="0.4595 -0.3075 0.24000">
         <joint name="right_idler_front" class="wheel"/>
         <geom name="right_idler_front" class="wheel"/>
       </body>
