@@ -1,8 +1,8 @@
-# CI-sized run of the simple loop corridor: the first two sides of the lap, two pedestrians.
-description: Simple loop corridor, first 40 s of the lap (CI size)
+# CI-sized run of the simple loop corridor: three sides of the lap (about 33 m), two pedestrians.
+description: Simple loop corridor, three sides of the lap, about 33 m (CI size)
 world: simple_loop
 seed: 0
-duration_s: 40.0
+duration_s: 55.0
 robot:
   start: {x: 0.0, y: -5.75, yaw_deg: 0.0}
   route: [[0.0, -5.75], [10.75, -5.75], [10.75, 5.75], [0.0, 5.75]]
