@@ -32,6 +32,8 @@ from legosm.errors import ConfigError, WorldError
 from legosm.sensors import SensorSpec
 from legosm.types import SCAN_DTYPE
 
+from sim import _lidar_kernels as _k
+
 __all__ = ["LidarConfig", "Lidar", "SweepResult", "static_world_triangles",
            "STATIC_GROUPS", "GROUND_GROUP", "ROBOT_GROUP", "DYNAMIC_GROUP"]
 
@@ -181,15 +183,13 @@ class _EmbreeStatic:
         self.scene = rtcore_scene.EmbreeScene()
         TriangleMesh(self.scene, (tris - self.offset).astype(np.float32))
 
-    def submit(self, col_origins, rings, dirs, split: bool):
-        """Start casting on worker threads; ``col_origins`` (C, 3) repeat for each column's ``rings`` rays.
+    def submit(self, o32, d32, split: bool):
+        """Start casting float32 rays (origins relative to ``offset``) on worker threads.
 
-        embreex releases the GIL while tracing, so the cast runs beside the caller:
-        ``split=True`` traces two halves on two threads (the caller waits), ``split=False``
-        one thread (the caller goes on with physics meanwhile). Returns futures for :meth:`collect`.
+        embreex releases the GIL while tracing: ``split=True`` traces two halves on two
+        threads, ``split=False`` one (when the caller is itself a worker beside the physics).
+        Returns futures for :meth:`collect`.
         """
-        o32 = np.repeat((col_origins - self.offset).astype(np.float32), rings, axis=0)
-        d32 = dirs.astype(np.float32)
         pool = _thread_pool()
         cuts = (0, len(d32) // 2, len(d32)) if split else (0, len(d32))
         return [pool.submit(self.scene.run, o32[a:b], d32[a:b], None, "INTERSECT", 1)
@@ -198,15 +198,9 @@ class _EmbreeStatic:
     def collect(self, futures, max_range):
         """Distances (-1 = miss), geom ids and unit normals of a :meth:`submit`-ted cast."""
         res = [f.result() for f in futures]
-        prim = np.concatenate([r["primID"] for r in res])
-        tfar = np.concatenate([r["tfar"] for r in res])
-        hit = prim >= 0
-        dist = np.where(hit, tfar.astype(np.float64), -1.0)
-        dist[dist > max_range] = -1.0
-        safe = np.where(hit, prim, 0)
-        geom = np.where(hit, np.take(self.tri_geom, safe), -1).astype(np.int32)
-        n = np.take(self.tri_normal, safe, axis=0)
-        return dist, geom, n
+        prim = res[0]["primID"] if len(res) == 1 else np.concatenate([r["primID"] for r in res])
+        tfar = res[0]["tfar"] if len(res) == 1 else np.concatenate([r["tfar"] for r in res])
+        return _k.lookup_hits(tfar, prim, self.tri_geom, self.tri_normal, max_range)
 
 
 # ------------------------------------------------------------ analytic primitives
@@ -215,27 +209,12 @@ _SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
 _ELLIPSOID = int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)
 _CAPSULE = int(mujoco.mjtGeom.mjGEOM_CAPSULE)
 DYNAMIC_GEOM_TYPES = (_SPHERE, _ELLIPSOID, _CAPSULE)
-
-
-def _first_root(a, b, c):
-    """Smallest non-negative root of a t^2 + 2 b t + c = 0 (inf where none)."""
-    disc = b * b - a * c
-    ok = (disc >= 0) & (a > 0)
-    sq = np.sqrt(np.where(ok, disc, 0.0))
-    a_safe = np.where(ok, a, 1.0)
-    t1 = (-b - sq) / a_safe
-    t2 = (-b + sq) / a_safe
-    t = np.where(t1 >= 0, t1, t2)
-    return np.where(ok & (t >= 0), t, np.inf)
+assert (_k.SPHERE, _k.ELLIPSOID, _k.CAPSULE) == DYNAMIC_GEOM_TYPES
 
 
 def _angle_dist(a, b):
     """|a - b| wrapped to [0, pi] (radians)."""
     return np.abs(np.mod(a - b + np.pi, 2.0 * np.pi) - np.pi)
-
-
-def _dot(a, b):
-    return np.einsum("ij,ij->i", a, b)
 
 
 def ray_primitive_distance(origins, dirs, types, sizes, centers, mats) -> np.ndarray:
@@ -245,34 +224,10 @@ def ray_primitive_distance(origins, dirs, types, sizes, centers, mats) -> np.nda
     as MuJoCo's geom_size, centers (N, 3), mats (N, 3, 3) geom-to-world rotations.
     Rays start outside the primitives (people keep out of the robot).
     """
-    o = ((origins - centers)[:, None, :] @ mats)[:, 0]  # geom frame
-    d = (dirs[:, None, :] @ mats)[:, 0]
-    t = np.full(len(o), np.inf)
-    sph = types == _SPHERE
-    if np.any(sph):
-        oo, dd, r = o[sph], d[sph], sizes[sph, 0]
-        t[sph] = _first_root(_dot(dd, dd), _dot(oo, dd), _dot(oo, oo) - r * r)
-    ell = types == _ELLIPSOID
-    if np.any(ell):
-        oo, dd = o[ell] / sizes[ell], d[ell] / sizes[ell]
-        t[ell] = _first_root(_dot(dd, dd), _dot(oo, dd), _dot(oo, oo) - 1.0)
-    cap = types == _CAPSULE
-    if np.any(cap):
-        oo, dd, r, h = o[cap], d[cap], sizes[cap, 0], sizes[cap, 1]
-        tc = _first_root(dd[:, 0] ** 2 + dd[:, 1] ** 2, oo[:, 0] * dd[:, 0] + oo[:, 1] * dd[:, 1],
-                         oo[:, 0] ** 2 + oo[:, 1] ** 2 - r * r)
-        z = oo[:, 2] + np.where(np.isfinite(tc), tc, 0.0) * dd[:, 2]
-        tc = np.where(np.abs(z) <= h, tc, np.inf)
-        a = _dot(dd, dd)
-        for sgn in (-1.0, 1.0):  # the two end spheres
-            oc = oo.copy()
-            oc[:, 2] -= sgn * h
-            tc = np.minimum(tc, _first_root(a, _dot(oc, dd), _dot(oc, oc) - r * r))
-        t[cap] = tc
-    return t
+    f = np.float64
+    return _k.primitive_distances(np.asarray(origins, f), np.asarray(dirs, f), np.asarray(types, np.int64),
+                                  np.asarray(sizes, f), np.asarray(centers, f), np.asarray(mats, f))
 
-
-# ------------------------------------------------------------------------ LiDAR
 
 @dataclass
 class _SweepRecord:
@@ -346,6 +301,7 @@ class Lidar:
         self._dyn_type = model.geom_type[self.dyn_geoms].copy()
         self._dyn_size = model.geom_size[self.dyn_geoms].copy()
         self._dyn_rbound = model.geom_rbound[self.dyn_geoms].copy()
+        self._all_rays = np.ones(self.n_cols * self.n_rings, dtype=np.bool_)
         self._worker = None
         self._rec: _SweepRecord | None = None
         self.record_cost_s = 0.0  # main-thread time of the last sweep's begin/sample calls
@@ -426,77 +382,35 @@ class Lidar:
         t0 = _perf()
         s = self.sensor
         n = self.n_cols * self.n_rings
-        pos, rot = self._column_poses(rec)
-        dirs = (self.dirs_local @ np.swapaxes(rot, 1, 2)).reshape(n, 3)
-        win = self._column_windows(rec)
+        times = np.asarray(rec.times) if self.cfg.distortion else np.asarray(rec.times[:1])
+        P = np.asarray(rec.pos)[: len(times)]
+        R = np.asarray(rec.rot)[: len(times)]
+        offset = self._embree.offset if self._embree is not None else np.zeros(3)
+        pos, rot, dirs, org32, dir32, win = _k.column_rays(times, P, R, rec.stamp, self.col_t, self.dirs_local,
+                                                          offset)
         if self._embree is not None:
-            futures = self._embree.submit(pos, self.n_rings, dirs, split=split)
-        else:
-            static = self._cast_mujoco_static(rec, pos, dirs, win)
-        if len(self.dyn_geoms):
-            dyn_dist, dyn_gid = self._cast_dynamic(rec, pos, rot, dirs, win)
-        if self._embree is not None:
+            futures = self._embree.submit(org32, dir32, split=split)
             dist, gid, nrm = self._embree.collect(futures, s.max_range_m + 1.0)
         else:
-            dist, gid, nrm = static
+            dist, gid, nrm = self._cast_mujoco_static(rec, pos, dirs, win)
         if len(self.dyn_geoms):
-            dyn = (dyn_gid >= 0) & ((dist < 0) | (dyn_dist < dist))
-            if np.any(dyn):
-                dist[dyn] = dyn_dist[dyn]
-                gid[dyn] = dyn_gid[dyn]
-                nrm[dyn] = self._dynamic_normals(rec, np.flatnonzero(dyn), dirs, dyn_dist, dyn_gid, pos, win)
-        hit = (gid >= 0) & (dist >= s.min_range_m) & (dist <= s.max_range_m)
-        if self.cfg.dropout_prob > 0:
-            hit &= self.rng.random(n) >= self.cfg.dropout_prob
-        cos_all = np.abs(np.einsum("ij,ij->i", nrm, dirs))
-        idx = np.flatnonzero(hit & (cos_all >= self.cos_grazing))
-        # np.take is several times faster than fancy indexing on (N, 3) arrays.
-        cos_inc = np.take(cos_all, idx)
-        r = np.take(dist, idx) + self._truncated_noise(len(idx))
-        xyz = np.take(self._dirs_local_flat, idx, axis=0) * r[:, None]
+            cand = np.flatnonzero(rec.dyn_mask)
+            if len(cand):
+                _k.cast_dynamic(cand, win, pos, rot, dirs, self._ring_el, self.col_az, s.column_step_rad,
+                                s.max_range_m, np.asarray(rec.dyn_pos), np.asarray(rec.dyn_mat), self._dyn_type,
+                                self._dyn_size, self._dyn_rbound, self.dyn_geoms.astype(np.int32), dist, gid, nrm)
+        keep = (self.rng.random(n) >= self.cfg.dropout_prob) if self.cfg.dropout_prob > 0 else self._all_rays
+        idx, cos_inc = _k.select_returns(dist, gid, nrm, dirs, s.min_range_m, s.max_range_m, self.cos_grazing, keep)
+        noise = self._truncated_noise(len(idx))
+        x, y, z, inten, ring, tt, g = _k.pack_points(idx, dist, noise, cos_inc, gid, self._dirs_local_flat,
+                                                     self.geom_refl, self.col_t, self.n_rings)
         scan = np.empty(len(idx), dtype=SCAN_DTYPE)
-        scan["x"], scan["y"], scan["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-        g = np.take(gid, idx)
-        scan["intensity"] = np.clip(self.geom_refl[g] * cos_inc, 0.0, 1.0)
-        scan["ring"] = (idx % self.n_rings).astype(np.uint16)
-        scan["time"] = self.col_t[idx // self.n_rings]
+        scan["x"], scan["y"], scan["z"], scan["intensity"], scan["ring"], scan["time"] = x, y, z, inten, ring, tt
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = rec.rot[0], rec.pos[0]
         self.sweep_cost_s = _perf() - t0
         return SweepResult(scan=scan, labels=self.geom_object[g], stamp=rec.stamp, T_world_lidar=T,
-                           geom_ids=g.astype(np.int32), column_pos=pos, column_rot=rot)
-
-    def _column_poses(self, rec: _SweepRecord):
-        """Positions (C, 3) and rotations (C, 3, 3) of the sensor at every column's firing time.
-
-        Piecewise-linear interpolation between the recorded physics-step poses. Within one
-        2 ms step the sensor turns by a few milliradians at most, so interpolating the rotation
-        matrices linearly departs from slerp by < 1e-6 rad (theta^2 / 8), far below the beam
-        divergence; it is 4x cheaper than exp/log. Without distortion, the stamp pose.
-        """
-        if not self.cfg.distortion or len(rec.times) == 1:
-            return (np.broadcast_to(rec.pos[0], (self.n_cols, 3)).copy(),
-                    np.broadcast_to(rec.rot[0], (self.n_cols, 3, 3)).copy())
-        t = np.asarray(rec.times)
-        tq = np.clip(rec.stamp + self.col_t, t[0], t[-1])
-        seg = np.clip(np.searchsorted(t, tq, side="right") - 1, 0, len(t) - 2)
-        u = (tq - t[seg]) / (t[seg + 1] - t[seg])
-        P = np.asarray(rec.pos)
-        Rs = np.asarray(rec.rot).reshape(-1, 9)
-        pos = P[seg] + u[:, None] * (P[seg + 1] - P[seg])
-        rot = (Rs[seg] + u[:, None] * (Rs[seg + 1] - Rs[seg])).reshape(-1, 3, 3)
-        return pos, rot
-
-    def _column_windows(self, rec: _SweepRecord) -> np.ndarray:
-        """(columns,) index of the recorded physics state each column is cast against.
-
-        Column k fired at t_k belongs to the first state recorded at or after t_k (the state
-        after the physics step during which it fired); without distortion, state 0.
-        """
-        if not self.cfg.distortion:
-            return np.zeros(self.n_cols, dtype=np.int64)
-        t = np.asarray(rec.times)
-        return np.minimum(np.searchsorted(t, rec.stamp + self.col_t - 1e-12, side="left"), len(t) - 1)
+                           geom_ids=g, column_pos=pos, column_rot=rot)
 
     def _cast_mujoco_static(self, rec: _SweepRecord, pos, dirs, win):
         """Static world by mj_multiRay, one call per physics window from the window's origin.
@@ -528,74 +442,6 @@ class Lidar:
             gid[rays] = np.where(ok, g_w, -1)
             nrm[rays] = n_w
         return dist, gid, nrm
-
-    def _cast_dynamic(self, rec: _SweepRecord, pos, rot, dirs, win):
-        """Dynamic geoms (people) against each column's own origin, as they were in its window.
-
-        Culling: a dynamic geom is tested on a column's rays only when its bounding sphere (as
-        recorded after the column's physics step) spans the column's azimuth and the ring's
-        elevation. Intersection is exact ray-vs-primitive (:func:`ray_primitive_distance`).
-        """
-        n = len(dirs)
-        dist = np.full(n, -1.0)
-        gid = np.full(n, -1, dtype=np.int32)
-        cand = np.flatnonzero(rec.dyn_mask)
-        if len(cand) == 0:
-            return dist, gid
-        DP = np.asarray(rec.dyn_pos)  # (W, G, 3)
-        DM = np.asarray(rec.dyn_mat)  # (W, G, 9)
-        w = win[cand]
-        rel = (DP[w] - pos[cand][:, None, :]) @ rot[cand]  # lidar frame (K, G, 3)
-        rb = self._dyn_rbound
-        dxy = np.hypot(rel[..., 0], rel[..., 1])
-        half = np.where(dxy > rb, np.arcsin(np.clip(rb / np.maximum(dxy, 1e-9), 0.0, 1.0)), np.pi)
-        az = np.arctan2(rel[..., 1], rel[..., 0])
-        daz = _angle_dist(self.col_az[cand][:, None], az)
-        near = (daz <= half + self.sensor.column_step_rad) & (dxy - rb < self.sensor.max_range_m)
-        kk, gg = np.nonzero(near)  # (column, geom) pairs
-        if len(kk) == 0:
-            return dist, gid
-        d3 = np.linalg.norm(rel[kk, gg], axis=1)
-        el_c = np.arcsin(np.clip(rel[kk, gg, 2] / np.maximum(d3, 1e-9), -1.0, 1.0))
-        el_half = np.where(d3 > rb[gg], np.arcsin(np.clip(rb[gg] / np.maximum(d3, 1e-9), 0.0, 1.0)), np.pi)
-        ok = np.abs(self._ring_el[None, :] - el_c[:, None]) <= (el_half + 0.01)[:, None]
-        pair, ring = np.nonzero(ok)
-        if len(pair) == 0:
-            return dist, gid
-        cols = cand[kk[pair]]
-        rays = cols * self.n_rings + ring
-        slot = gg[pair]
-        wk = w[kk[pair]]
-        t = ray_primitive_distance(pos[cols], dirs[rays], self._dyn_type[slot], self._dyn_size[slot],
-                                   DP[wk, slot], DM[wk, slot].reshape(-1, 3, 3))
-        hit = np.isfinite(t)
-        rays, t, slot = rays[hit], t[hit], slot[hit]
-        order = np.lexsort((t, rays))  # nearest hit per ray first
-        rays, t, slot = rays[order], t[order], slot[order]
-        first = np.ones(len(rays), dtype=bool)
-        first[1:] = rays[1:] != rays[:-1]
-        dist[rays[first]] = t[first]
-        gid[rays[first]] = self.dyn_geoms[slot[first]]
-        return dist, gid
-
-    def _dynamic_normals(self, rec, rays, dirs, dyn_dist, dyn_gid, col_pos, win) -> np.ndarray:
-        """Unit outward surface normals (world) at the dynamic hits of ``rays``."""
-        g = dyn_gid[rays]
-        cols = rays // self.n_rings
-        slot = np.searchsorted(self.dyn_geoms, g)
-        w = win[cols]
-        c = np.asarray(rec.dyn_pos)[w, slot]
-        R = np.asarray(rec.dyn_mat)[w, slot].reshape(-1, 3, 3)
-        hp = col_pos[cols] + dyn_dist[rays][:, None] * dirs[rays]
-        p = np.einsum("nji,nj->ni", R, hp - c)  # geom frame
-        size = self._dyn_size[slot]
-        typ = self._dyn_type[slot]
-        ell = typ == _ELLIPSOID
-        p[ell] /= size[ell] ** 2
-        cap = typ == _CAPSULE
-        p[cap, 2] -= np.clip(p[cap, 2], -size[cap, 1], size[cap, 1])
-        nw = np.einsum("nij,nj->ni", R, p)
-        return nw / np.maximum(np.linalg.norm(nw, axis=1, keepdims=True), 1e-12)
 
     def _truncated_noise(self, n: int) -> np.ndarray:
         """n range errors: N(0, sigma) truncated to +-clip by resampling (float32, metres)."""
