@@ -1,8 +1,8 @@
 """Raycast emulator of a spinning multi-beam LiDAR (VLP-16 and friends) in a MuJoCo world.
 
 The sweep rolls: column k fires ``k / (columns * rate)`` s after the scan stamp, from the
-sensor pose at that instant (interpolated between physics steps: linear translation,
-slerp rotation), and sees pedestrians where they are at that instant (the columns fired during
+sensor pose at that instant (interpolated linearly between the 2 ms physics steps; within
+a step that is slerp to < 1e-6 rad), and sees pedestrians where they are at that instant (the columns fired during
 a physics step see them as they were after that step). Each return is expressed in the lidar frame *at its own firing time*,
 so a moving sensor produces a distorted scan exactly as a real one does. With
 ``distortion=False`` every column is cast from the pose at the stamp (a snapshot).
@@ -245,8 +245,9 @@ class _SweepRecord:
 class PendingSweep:
     """A closed sweep whose casting may still be running; see :meth:`Lidar.launch`."""
 
-    def __init__(self, future=None, result: SweepResult | None = None):
-        self._future, self._result = future, result
+    def __init__(self, future):
+        self._future = future
+        self._result: SweepResult | None = None
         self.wait_s = 0.0
 
     def result(self) -> SweepResult:
