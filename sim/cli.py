@@ -40,7 +40,7 @@ def _print_summary(scenario, s, rosbag):
     from rich.table import Table
 
     t = Table(title=f"simulate {scenario.name}", show_header=False)
-    ms = np.asarray(s.sweep_cast_ms) if s.sweep_cast_ms else np.zeros(1)
+    ms = np.asarray(s.sweep_wall_ms) if s.sweep_wall_ms else np.zeros(1)
     rows = [
         ("sequence", str(s.out)),
         ("scans", str(s.n_scans)),

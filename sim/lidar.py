@@ -383,9 +383,7 @@ class Lidar:
         t0 = _perf()
         s = self.sensor
         n = self.n_cols * self.n_rings
-        times = np.asarray(rec.times) if self.cfg.distortion else np.asarray(rec.times[:1])
-        P = np.asarray(rec.pos)[: len(times)]
-        R = np.asarray(rec.rot)[: len(times)]
+        times, P, R = np.asarray(rec.times), np.asarray(rec.pos), np.asarray(rec.rot)  # one sample without distortion
         offset = self._embree.offset if self._embree is not None else np.zeros(3)
         pos, rot, dirs, org32, dir32, win = _k.column_rays(times, P, R, rec.stamp, self.col_t, self.dirs_local,
                                                           offset)

@@ -38,7 +38,7 @@ class SimSummary:
     wall_seconds: float
     route_done: bool
     physics_steps: int
-    sweep_cast_ms: list[float] = field(default_factory=list)
+    sweep_wall_ms: list[float] = field(default_factory=list)
 
     @property
     def realtime_factor(self) -> float:
@@ -169,7 +169,7 @@ def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: 
         "noise_sigma_m": sim.lidar_config.noise_sigma_m, "noise_clip_m": sim.lidar_config.noise_clip_m,
         "generator": "legosm-bench simulate",
     }
-    cast_ms: list[float] = []
+    wall_ms: list[float] = []
     wall0 = _time.perf_counter()
     bar = _Progress(sim.duration_s, enabled=progress)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -180,9 +180,9 @@ def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: 
         def on_sweep(res: SweepResult, s: Simulation):
             writer.add(res.scan, res.stamp, T_world_lidar=res.T_world_lidar, labels=res.labels)
             now = _time.perf_counter()
-            cast_ms.append((now - last[0]) * 1e3)
+            wall_ms.append((now - last[0]) * 1e3)
             last[0] = now
-            bar.update(s.data.time - WARMUP_S, len(cast_ms))
+            bar.update(s.data.time - WARMUP_S, len(wall_ms))
 
         with bar:
             n, sim_s = sim.run(on_sweep)
@@ -194,7 +194,7 @@ def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: 
     wall = _time.perf_counter() - wall0
     return SimSummary(out=out, n_scans=n, sim_seconds=sim_s, wall_seconds=wall,
                       route_done=bool(sim.controller.done) if sim.controller else False,
-                      physics_steps=sim.physics_steps, sweep_cast_ms=cast_ms)
+                      physics_steps=sim.physics_steps, sweep_wall_ms=wall_ms)
 
 
 class _Progress:
