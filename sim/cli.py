@@ -1,7 +1,7 @@
 """``legosm-bench``: the simulation bench's command line.
 
 Commands: ``simulate`` (scenario -> sequence folder [+ ROS bag]), ``worlds`` (list bundled
-worlds). Every known error is printed as one line ``legosm-bench: error: ...`` and exits 1.
+worlds), ``worlds truth NAME`` (truth grid, object boxes, loop pairs). Every known error is printed as one line ``legosm-bench: error: ...`` and exits 1.
 """
 from __future__ import annotations
 
@@ -58,12 +58,35 @@ def _print_summary(scenario, s, rosbag):
 
 
 def _cmd_worlds(args) -> int:
-    from sim.world import bundled_world_names, load_world
+    from rich.console import Console
+    from rich.table import Table
 
+    from sim.truth import world_stats
+    from sim.world import bundled_world_names
+
+    t = Table(title="bundled worlds (seed %d)" % args.seed)
+    for col in ("world", "size x*y*z (m)", "geoms", "faces", "objects static/ground", "routes (m)"):
+        t.add_column(col, justify="left" if col in ("world", "routes (m)") else "right")
     for name in bundled_world_names():
-        desc = load_world(name)
-        routes = ", ".join(desc.routes) or "-"
-        print(f"{name:24s} routes: {routes}")
+        st = world_stats(name, seed=args.seed)
+        size = " x ".join(f"{v:.1f}" for v in st["size_m"])
+        routes = ", ".join(f"{k} {v:.0f}" for k, v in st["routes"].items()) or "-"
+        t.add_row(name, size, str(st["geoms"]), f"{st['faces']:,}",
+                  f"{st['objects']['static']}/{st['objects']['ground']}", routes)
+    Console(width=None if sys.stdout.isatty() else 160).print(t)
+    return 0
+
+
+def _cmd_worlds_truth(args) -> int:
+    from sim.truth import write_truth
+
+    s = write_truth(args.name, args.out, seed=args.seed, resolution_m=args.resolution, band_m=tuple(args.band),
+                    sequence=args.sequence, loop_radius_m=args.loop_radius, loop_min_gap_s=args.loop_gap)
+    h, w = s["grid_shape"]
+    print(f"{args.out}: truth_grid.yaml/.pgm {w} x {h} cells at {args.resolution} m "
+          f"(occupied {s['occupied']}, free {s['free']}, unknown {s['unknown']}); objects.yaml {s['objects']} objects"
+          + (f"; loop_pairs.csv {s['loop_pairs']} pairs over {s['loop_query_scans']} scans" if "loop_pairs" in s
+             else ""))
     return 0
 
 
@@ -89,8 +112,26 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_simulate)
 
-    w = sub.add_parser("worlds", help="list the bundled worlds")
+    w = sub.add_parser("worlds", help="list the bundled worlds; 'worlds truth NAME' writes their ground truth",
+                       description="List the bundled worlds with their sizes, geom and face counts and routes.")
+    w.add_argument("--seed", type=int, default=0, help="world seed")
     w.set_defaults(func=_cmd_worlds)
+    wsub = w.add_subparsers(dest="worlds_command")
+    wt = wsub.add_parser("truth", help="write a world's truth grid, object boxes (and loop pairs)",
+                         description="Write truth_grid.yaml/.pgm (ROS map_server, static world in the height band "
+                                     "above the local floor), objects.yaml (object classes, boxes, footprints) and, "
+                                     "with --sequence, loop_pairs.csv (true loop pairs of the sequence's ground "
+                                     "truth). Example: legosm-bench worlds truth narrow_corridor --out runs/truth")
+    wt.add_argument("name", help="bundled world name")
+    wt.add_argument("--out", required=True, help="output folder")
+    wt.add_argument("--seed", type=int, default=0, help="world seed")
+    wt.add_argument("--resolution", type=float, default=0.05, help="grid cell size, metres (default 0.05)")
+    wt.add_argument("--band", type=float, nargs=2, default=[0.1, 2.0], metavar=("LOW", "HIGH"),
+                    help="height band above the local floor, metres (default 0.1 2.0)")
+    wt.add_argument("--sequence", help="a simulated sequence folder: also write its true loop pairs")
+    wt.add_argument("--loop-radius", type=float, default=3.0, help="loop pair radius, metres (default 3)")
+    wt.add_argument("--loop-gap", type=float, default=30.0, help="loop pair minimum time gap, s (default 30)")
+    wt.set_defaults(func=_cmd_worlds_truth)
     return p
 
 

@@ -317,6 +317,9 @@ def distance_to_polyline(xy: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
     return np.sqrt(((xy[:, None, :] - closest) ** 2).sum(axis=2)).min(axis=1)
 
 
+FIRST_TIE_M = 0.25
+
+
 class RouteController:
     """Pure pursuit along a 2-D polyline with a speed profile; reads only the pose it is given.
 
@@ -340,7 +343,7 @@ class RouteController:
     ``command(T_world_base, t)`` returns (v m/s, omega rad/s); ``done`` becomes True once
     the robot is within ``goal_tolerance_m`` of the final waypoint and stopped (speed
     estimated from the given poses). A start off the first segment is fine: the first
-    call projects onto the whole route (earliest segment on ties); later calls search
+    call projects onto the whole route (the earliest segment within 0.25 m of the nearest); later calls search
     forward from the last projection only, so closed loops (end = start) work.
     """
 
@@ -440,14 +443,21 @@ class RouteController:
             hi = int(np.searchsorted(self._s0, self._s + max(2.0 * self.lookahead_m, 1.0), side="right"))
             candidates = range(self._seg, min(hi, len(self._seg_len)))
         best_d, best_k, best_s = math.inf, self._seg or 0, self._s
+        found = []
         for k in candidates:
             u = float(np.clip((p - self.waypoints[k]) @ self._seg_dir[k], 0.0, self._seg_len[k]))
             s = self._s0[k] + u
             if self._seg is not None and s < self._s - 0.05:
                 continue
             d = float(np.linalg.norm(p - (self.waypoints[k] + u * self._seg_dir[k])))
+            found.append((d, k, s))
             if d < best_d - 1e-9:
                 best_d, best_k, best_s = d, k, s
+        if self._seg is None and found:
+            # First projection: a closed route's start touches both its first and last segment;
+            # take the earliest segment within FIRST_TIE_M of the nearest (a robot that crept
+            # 1 mm towards the last leg must not start "done").
+            best_d, best_k, best_s = next(f for f in found if f[0] <= best_d + FIRST_TIE_M)
         if math.isinf(best_d):
             best_d = float(np.linalg.norm(p - self._point_at(self._s)))
         self.cross_track_m, self._seg = best_d, best_k

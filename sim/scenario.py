@@ -19,6 +19,7 @@ Example::
 from __future__ import annotations
 
 import math
+import types
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
@@ -105,10 +106,16 @@ class Pose2D(_Strict):
 
 
 class RobotConfig(_Strict):
-    """The crawler robot: start pose, route waypoints and the route controller's settings."""
+    """The crawler robot: start pose, route and the route controller's settings.
 
-    start: Pose2D = Pose2D()
-    route: tuple[XY, ...] = ()
+    ``route`` is either waypoints ``[[x, y], ...]`` (m, world frame) or the name of one of
+    the world's own routes (e.g. ``there_and_back``), which then follows the world's seed (a
+    seed that moves an obstacle moves the route around it). ``start`` defaults to the
+    world's start pose.
+    """
+
+    start: Pose2D | None = None
+    route: tuple[XY, ...] | str = ()
     speed_mps: Float = Field(0.8, gt=0, le=1.5)
     lookahead_m: Float = Field(1.0, gt=0)
     lidar_height_m: Float = Field(0.35, ge=0.05, le=2.0)
@@ -474,7 +481,13 @@ def _format_errors(exc: ValidationError, label: str, root: yaml.Node | None,
                    override_locs: list[tuple]) -> str:
     """The first error (by line) as ``<file>:<line>: <key.path>: <problem>``."""
     messages: list[tuple[int, int, str]] = []
-    for order, err in enumerate(exc.errors()):
+    errors = exc.errors()
+    # In a union (e.g. route: waypoints | name) report the branch the input was meant for:
+    # drop "is not a string" from the str branch when another branch has a finer error.
+    finer = [e for e in errors if not (e["type"] == "string_type" and "str" in e["loc"])]
+    if finer:
+        errors = finer
+    for order, err in enumerate(errors):
         loc, problem, anchor = _describe(err)
         path = _dotted(loc)
         if any(loc[:len(o)] == o for o in override_locs):
@@ -608,8 +621,10 @@ def _strip(tp: Any) -> Any:
         origin = get_origin(tp)
         if origin is Annotated:
             tp = get_args(tp)[0]
-        elif origin is Union:
+        elif origin is Union or origin is types.UnionType:
             args = [a for a in get_args(tp) if a is not type(None)]
+            if len(args) > 1:  # waypoints | route name: follow the structured member
+                args = [a for a in args if a is not str]
             if len(args) != 1:
                 return tp
             tp = args[0]

@@ -16,7 +16,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from legosm.errors import SimulationError
+from legosm.errors import ScenarioError, SimulationError
 
 from sim.lidar import Lidar, LidarConfig, SweepResult
 from sim.pedestrians import expand_pedestrians
@@ -45,6 +45,16 @@ class SimSummary:
         return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else float("inf")
 
 
+def resolve_route(route, desc, label: str = "scenario") -> list:
+    """Waypoints of a scenario route: given waypoints, or the world's route of that name."""
+    if isinstance(route, str):
+        if route not in desc.routes:
+            raise ScenarioError(f"{label}: robot.route: world {desc.name!r} has no route {route!r}; "
+                                f"its routes: {', '.join(desc.routes) or 'none'}")
+        return list(desc.routes[route])
+    return list(route)
+
+
 class Simulation:
     """A scenario instantiated: MuJoCo model, crawler, controller, pedestrians and LiDAR."""
 
@@ -61,14 +71,14 @@ class Simulation:
         desc = load_world(world_ref, seed=self.seed)
         people = expand_pedestrians(scenario.pedestrians, np.random.default_rng(ped_ss))
         r = scenario.robot
-        start = (r.start.x, r.start.y, np.deg2rad(r.start.yaw_deg))
+        start = desc.start if r.start is None else (r.start.x, r.start.y, np.deg2rad(r.start.yaw_deg))
         self.world, self.pedestrians = assemble_world(desc, start, CrawlerParams(lidar_height_m=r.lidar_height_m),
                                                       people)
         self.model, self.data = self.world.model, self.world.data
         self.crawler = Crawler(self.model, self.data)
-        route = np.asarray(r.route, dtype=np.float64).reshape(-1, 2)
+        route = np.asarray(resolve_route(r.route, desc, str(scenario.source_file or scenario.name)), dtype=np.float64).reshape(-1, 2)
         if len(route) == 1:  # a single waypoint: drive there from the start
-            route = np.vstack([[r.start.x, r.start.y], route])
+            route = np.vstack([start[:2], route])
         self.controller = RouteController(route, r.speed_mps, lookahead_m=r.lookahead_m) if len(route) else None
         lc = scenario.lidar
         self.lidar_config = LidarConfig(

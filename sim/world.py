@@ -11,7 +11,10 @@ worlds state classes explicitly; in a user MJCF, planes and geoms/bodies whose n
 "floor" or "ground" are ground, the rest static. World geoms must be in groups 0-2 (groups 3
 and 4 are the robot's and the pedestrians'); user geoms in groups 3-5 are moved to group 2.
 After compiling, ground geoms are moved to group 1 (``GROUND_GROUP``) so that vertical rays
-can find the floor under a point while ignoring roofs.
+can find the floor under a point while ignoring roofs. Bundled worlds may put invisible
+collision proxies in group 5 (``COLLIDER_GROUP``, e.g. a height field standing in for a rough
+non-convex wall mesh, which MuJoCo would otherwise collide by its convex hull): physics sees
+them, the LiDAR and the truth grid do not.
 
 LiDAR reflectivity of a geom = luminance of its rgba (0.2126 R + 0.7152 G + 0.0722 B),
 clipped to [0.02, 1]; a bundled world can override it per object.
@@ -32,9 +35,10 @@ from sim.lidar import GROUND_GROUP
 WORLDS_DIR = Path(__file__).resolve().parent.parent / "worlds"
 
 PHYSICS_TIMESTEP_S = 0.002
+COLLIDER_GROUP = 5  # invisible collision proxies (physics only)
 
-__all__ = ["WORLDS_DIR", "PHYSICS_TIMESTEP_S", "WorldDescription", "AssembledWorld", "bundled_world_names",
-           "load_world", "assemble_world"]
+__all__ = ["WORLDS_DIR", "PHYSICS_TIMESTEP_S", "COLLIDER_GROUP", "WorldDescription", "AssembledWorld", "bundled_world_names",
+           "load_world", "assemble_world", "compile_static"]
 
 
 def bundled_world_names() -> list[str]:
@@ -140,7 +144,7 @@ def _classify(model: mujoco.MjModel, desc: WorldDescription, robot_prefix: str, 
                                        "class": cls or desc.classes.get(key) or _default_class(model, g, key)}
         oid = key_to_id[key]
         geom_object[g] = oid
-        if objects[oid]["class"] == "ground":
+        if objects[oid]["class"] == "ground" and model.geom_group[g] != COLLIDER_GROUP:
             model.geom_group[g] = GROUND_GROUP
         rgba = model.geom_rgba[g]
         lum = 0.2126 * rgba[0] + 0.7152 * rgba[1] + 0.0722 * rgba[2]
@@ -180,10 +184,8 @@ def assemble_world(desc: WorldDescription, robot_start=None, crawler_params=None
     spec = desc.spec
     x, y, yaw = robot_start if robot_start is not None else desc.start
     # Find the ground under the robot's footprint on the world alone.
-    bare = _compile(spec.copy(), desc.name)
-    bare_data = mujoco.MjData(bare)
-    mujoco.mj_kinematics(bare, bare_data)
-    _classify(bare, desc, robot_prefix, ())
+    static = compile_static(desc)
+    bare, bare_data = static.model, static.data
     c, s = np.cos(yaw), np.sin(yaw)
     corners = np.array([[0.0, 0.0], [0.6, 0.39], [0.6, -0.39], [-0.6, 0.39], [-0.6, -0.39]])
     z = ground_height(bare, bare_data, np.array([x, y]) + corners @ np.array([[c, s], [-s, c]]))
@@ -201,6 +203,16 @@ def assemble_world(desc: WorldDescription, robot_start=None, crawler_params=None
     world = AssembledWorld(name=desc.name, model=model, data=data, objects=objects, geom_object=geom_object,
                            geom_reflectivity=refl, description=desc)
     return world, peds
+
+
+def compile_static(desc: WorldDescription) -> AssembledWorld:
+    """The world alone (no robot, no pedestrians), compiled, kinematics done: for ground truth."""
+    model = _compile(desc.spec.copy(), desc.name)
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    geom_object, objects, refl = _classify(model, desc, "crawler/", ())
+    return AssembledWorld(name=desc.name, model=model, data=data, objects=objects, geom_object=geom_object,
+                          geom_reflectivity=refl, description=desc)
 
 
 def _compile(spec: mujoco.MjSpec, name: str) -> mujoco.MjModel:

@@ -321,3 +321,13 @@ def test_route_controller_kinematics_start_off_route():
     speeds = np.linalg.norm(np.diff(path, axis=0), axis=1) / 0.02
     assert speeds.max() <= 1.2 + 1e-6
     assert np.abs(np.diff(speeds)).max() / 0.02 <= max(route.max_accel_mps2, route.max_decel_mps2) * 2.0 + 1e-6
+
+
+def test_closed_route_start_next_to_the_last_leg_drives_the_whole_loop():
+    """A robot that crept 1 mm towards a closed route's last leg still starts at the beginning."""
+    square = np.array([[0, 0], [6, 0], [6, 4], [0, 4], [0, 0]], dtype=float)
+    route = RouteController(square, speed_mps=1.0)
+    path = _unicycle(route, 0.0005, 0.001, 0.0, t_max=200.0)  # nearer the last leg (x = 0) than the first
+    assert route.done
+    length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    assert length > 18.0, f"drove only {length:.2f} m of the 20 m loop"

@@ -92,7 +92,7 @@ def test_minimal_file_gets_every_default(tmp_path):
     assert s.world == "alpha" and s.world_path is None
     assert s.source_file == p
     r = s.robot
-    assert (r.start.x, r.start.y, r.start.yaw_deg) == (0.0, 0.0, 0.0)
+    assert r.start is None  # the world's start pose
     assert r.route == () and r.speed_mps == 0.8 and r.lookahead_m == 1.0 and r.lidar_height_m == 0.35
     li = s.lidar
     assert li.model == "vlp16" and li.rate_hz is None and li.min_range_m is None and li.max_range_m is None

@@ -1,0 +1,19 @@
+# Full loop of the coal-mine roadway network (main roadway, far cross-cut, return airway, near cross-cut), two miners walking.
+description: Mine roadway network, one loop through both roadways and the end cross-cuts (about 369 m, 3 deg grade) with two miners
+world: mine_roadway
+seed: 0
+duration_s: 540.0
+robot:
+  start: {x: 5.3, y: 0.5, yaw_deg: 0.0}
+  route: [[5.0, 0.5], [160.0, 0.5], [160.0, 25.0], [0.0, 25.0], [0.0, 0.5], [5.0, 0.5]]
+  speed_mps: 0.8
+  lidar_height_m: 0.35
+lidar:
+  model: vlp16
+pedestrians:
+  - path: [[15.0, 1.3], [75.0, 1.3]]
+    speed_mps: [0.8, 1.4]
+    count: 2
+    mode: back_and_forth
+slam:
+  loop_method: both
