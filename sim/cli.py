@@ -1,7 +1,8 @@
 """``legosm-bench``: the simulation bench's command line.
 
 Commands: ``simulate`` (scenario -> sequence folder [+ ROS bag]), ``worlds`` (list bundled
-worlds), ``worlds truth NAME`` (truth grid, object boxes, loop pairs). Every known error is printed as one line ``legosm-bench: error: ...`` and exits 1.
+worlds), ``worlds truth NAME`` (truth grid, object boxes, loop pairs). Every known error is
+printed as one line ``legosm-bench: error: ...`` and exits 1.
 """
 from __future__ import annotations
 

@@ -13,11 +13,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from sim.simulator import CONTROL_EVERY_STEPS, resolve_route
 from sim.world import PHYSICS_TIMESTEP_S, assemble_world, load_world
 
 __all__ = ["DriveReport", "drive_route"]
-
-CONTROL_EVERY_STEPS = 10  # 50 Hz, as in the simulator
 
 
 @dataclass
@@ -61,7 +60,7 @@ def drive_route(world: str, route: str | None = None, *, seed: int = 0, speed_mp
     if waypoints is None:
         if route is None:
             route = next(iter(desc.routes))
-        waypoints = desc.routes[route]
+        waypoints = resolve_route(route, desc, f"drive_route({world!r})")
     wp = np.asarray(waypoints, dtype=np.float64)
     start = desc.start if start is None else start
     aw, _ = assemble_world(desc, start, CrawlerParams(lidar_height_m=lidar_height_m))
@@ -72,8 +71,8 @@ def drive_route(world: str, route: str | None = None, *, seed: int = 0, speed_mp
     if timeout_s is None:
         timeout_s = 2.0 * length / speed_mps + 30.0
     robot_geom = aw.geom_object < 0
-    obstacle = np.array([aw.geom_object[g] >= 0 and aw.objects[int(aw.geom_object[g])]["class"] != "ground"
-                         for g in range(m.ngeom)], dtype=bool)
+    cls = aw.geom_classes()
+    obstacle = (cls != "") & (cls != "ground")
     touching: set[str] = set()
     collisions: list[tuple[float, str]] = []
     steps = 0

@@ -35,7 +35,7 @@ from legosm.types import SCAN_DTYPE
 from sim import _lidar_kernels as _k
 
 __all__ = ["LidarConfig", "Lidar", "SweepResult", "static_world_triangles",
-           "STATIC_GROUPS", "GROUND_GROUP", "ROBOT_GROUP", "DYNAMIC_GROUP"]
+           "STATIC_GROUPS", "GROUND_GROUP", "ROBOT_GROUP", "DYNAMIC_GROUP", "embree_scene"]
 
 GROUND_GROUP = 1  # geoms of class "ground" (set by sim.world after compiling)
 ROBOT_GROUP = 3
@@ -168,20 +168,29 @@ def _thread_pool():
     return _POOL
 
 
+def embree_scene(tris: np.ndarray):
+    """(scene, offset): an Embree scene of world triangles (T, 3, 3), shifted by ``offset``.
+
+    The shift to the triangles' mean keeps float32 at sub-0.1 mm precision in big worlds; ray
+    origins must be given relative to ``offset``.
+    """
+    from embreex import rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+
+    offset = tris.reshape(-1, 3).mean(axis=0)
+    scene = rtcore_scene.EmbreeScene()
+    TriangleMesh(scene, (tris - offset).astype(np.float32))
+    return scene, offset
+
+
 class _EmbreeStatic:
     """Embree scene of the static world; per-ray origins and directions in one call."""
 
     def __init__(self, model, data):
-        from embreex import rtcore_scene
-        from embreex.mesh_construction import TriangleMesh
-
         tris, self.tri_geom = static_world_triangles(model, data)
         nrm = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
         self.tri_normal = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-15)
-        # Shift to a local origin so float32 keeps sub-0.1 mm precision in big worlds.
-        self.offset = tris.reshape(-1, 3).mean(axis=0)
-        self.scene = rtcore_scene.EmbreeScene()
-        TriangleMesh(self.scene, (tris - self.offset).astype(np.float32))
+        self.scene, self.offset = embree_scene(tris)
 
     def submit(self, o32, d32, split: bool):
         """Start casting float32 rays (origins relative to ``offset``) on worker threads.

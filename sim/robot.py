@@ -343,8 +343,9 @@ class RouteController:
     ``command(T_world_base, t)`` returns (v m/s, omega rad/s); ``done`` becomes True once
     the robot is within ``goal_tolerance_m`` of the final waypoint and stopped (speed
     estimated from the given poses). A start off the first segment is fine: the first
-    call projects onto the whole route (the earliest segment within 0.25 m of the nearest); later calls search
-    forward from the last projection only, so closed loops (end = start) work.
+    call projects onto the whole route (the earliest segment within ``FIRST_TIE_M`` = 0.25 m
+    of the nearest); later calls search forward from the last projection only, so closed
+    loops (end = start) work.
     """
 
     def __init__(self, waypoints, speed_mps: float, lookahead_m: float = 1.0, *,

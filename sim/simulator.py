@@ -76,7 +76,8 @@ class Simulation:
                                                       people)
         self.model, self.data = self.world.model, self.world.data
         self.crawler = Crawler(self.model, self.data)
-        route = np.asarray(resolve_route(r.route, desc, str(scenario.source_file or scenario.name)), dtype=np.float64).reshape(-1, 2)
+        label = str(scenario.source_file or scenario.name)
+        route = np.asarray(resolve_route(r.route, desc, label), dtype=np.float64).reshape(-1, 2)
         if len(route) == 1:  # a single waypoint: drive there from the start
             route = np.vstack([start[:2], route])
         self.controller = RouteController(route, r.speed_mps, lookahead_m=r.lookahead_m) if len(route) else None

@@ -38,7 +38,7 @@ import numpy as np
 from legosm.errors import WorldError
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN, OccupancyGrid, snap_origin
 
-from sim.lidar import static_world_triangles
+from sim.lidar import embree_scene, static_world_triangles
 from sim.world import AssembledWorld
 
 __all__ = ["DEFAULT_RESOLUTION_M", "DEFAULT_BAND_M", "truth_grid", "object_boxes", "true_loop_pairs",
@@ -50,16 +50,6 @@ _SURFACE_EPS_M = 1e-4  # surfaces are pushed this far behind their normal: a wal
 _EDGE_SHRINK = 1e-5  # relative pull of samples towards their triangle's centroid
 _SUBDIVIDE_M = 0.5  # triangles are bisected to this edge length before band culling and sampling
 _SAMPLE_BUDGET = 4_000_000  # sample points per batch
-
-
-def _embree_scene(tris: np.ndarray):
-    from embreex import rtcore_scene
-    from embreex.mesh_construction import TriangleMesh
-
-    offset = tris.reshape(-1, 3).mean(axis=0)
-    scene = rtcore_scene.EmbreeScene()
-    TriangleMesh(scene, (tris - offset).astype(np.float32))
-    return scene, offset
 
 
 def _cast(scene, offset, origins: np.ndarray, direction) -> tuple[np.ndarray, np.ndarray]:
@@ -82,20 +72,16 @@ def _subdivide(tris: np.ndarray, max_edge: float) -> np.ndarray:
         cur, e = cur[big], e[big]
         if not len(cur):
             break
-        k = np.argmax(e, axis=1)
-        idx = (np.arange(3)[None, :] + k[:, None]) % 3  # rotate so the longest edge is v0 -> v1
-        r = np.take_along_axis(cur, idx[:, :, None], axis=1)
+        r = _rotate_vertices(cur, np.argmax(e, axis=1))  # the longest edge is now v0 -> v1
         m = 0.5 * (r[:, 0] + r[:, 1])
         cur = np.concatenate([np.stack([r[:, 0], m, r[:, 2]], axis=1), np.stack([m, r[:, 1], r[:, 2]], axis=1)])
     return np.concatenate(done) if done else tris[:0]
 
 
-def _object_class_table(world: AssembledWorld) -> np.ndarray:
-    """(ngeom,) object class of each geom as a string array ('' for robot geoms)."""
-    out = np.full(world.model.ngeom, "", dtype=object)
-    ok = world.geom_object >= 0
-    out[ok] = [world.objects[int(o)]["class"] for o in world.geom_object[ok]]
-    return out
+def _rotate_vertices(tris: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Triangles with vertices cycled so vertex ``k`` comes first (orientation kept)."""
+    idx = (np.arange(3)[None, :] + k[:, None]) % 3
+    return np.take_along_axis(tris, idx[:, :, None], axis=1)
 
 
 @dataclass
@@ -107,7 +93,7 @@ class _Geometry:
 
 def _geometry(world: AssembledWorld) -> _Geometry:
     tris, geom = static_world_triangles(world.model, world.data)
-    cls = _object_class_table(world)[geom]
+    cls = world.geom_classes()[geom]
     keep = cls != "dynamic"
     return _Geometry(tris[keep], geom[keep], (cls == "ground")[keep])
 
@@ -146,7 +132,7 @@ def truth_grid(world: AssembledWorld, resolution_m: float = DEFAULT_RESOLUTION_M
 
     # Local floor: the top-most ground surface under every cell centre.
     z_top = float(geo.tris[:, :, 2].max()) + 1.0
-    g_scene, g_off = _embree_scene(ground)
+    g_scene, g_off = embree_scene(ground)
     tfar, prim = _cast(g_scene, g_off, np.column_stack([centers, np.full(len(centers), z_top)]), (0, 0, -1))
     has_floor = prim >= 0
     floor = np.where(has_floor, z_top - tfar, np.nan).reshape(h, w)
@@ -215,9 +201,7 @@ def _mark_surfaces(occ, solid, floor, origin, res, wh, lo, hi):
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-15)
     # Rotate each triangle (orientation kept) so v1 - v0 and v2 - v0 are its two longest edges.
     e = np.stack([np.linalg.norm(tris[:, (k + 2) % 3] - tris[:, (k + 1) % 3], axis=1) for k in range(3)], axis=1)
-    k = np.argmin(e, axis=1)  # v0 = the vertex opposite the shortest edge
-    idx = (np.arange(3)[None, :] + k[:, None]) % 3
-    tris = np.take_along_axis(tris, idx[:, :, None], axis=1)
+    tris = _rotate_vertices(tris, np.argmin(e, axis=1))  # v0 = the vertex opposite the shortest edge
     spacing = 0.5 * res
     ku = np.maximum(1, np.ceil(np.linalg.norm(tris[:, 1] - tris[:, 0], axis=1) / spacing)).astype(np.int64)
     kv = np.maximum(1, np.ceil(np.linalg.norm(tris[:, 2] - tris[:, 0], axis=1) / spacing)).astype(np.int64)
@@ -279,7 +263,7 @@ def _mark_insides(occ, world: AssembledWorld, origin, res, wh, floor, lo):
     G = mujoco.mjtGeom
     w, h = wh
     m, d = world.model, world.data
-    cls = _object_class_table(world)
+    cls = world.geom_classes()
     for g in static_geom_ids(m):
         if cls[g] != "static":
             continue

@@ -37,8 +37,8 @@ WORLDS_DIR = Path(__file__).resolve().parent.parent / "worlds"
 PHYSICS_TIMESTEP_S = 0.002
 COLLIDER_GROUP = 5  # invisible collision proxies (physics only)
 
-__all__ = ["WORLDS_DIR", "PHYSICS_TIMESTEP_S", "COLLIDER_GROUP", "WorldDescription", "AssembledWorld", "bundled_world_names",
-           "load_world", "assemble_world", "compile_static"]
+__all__ = ["WORLDS_DIR", "PHYSICS_TIMESTEP_S", "COLLIDER_GROUP", "WorldDescription", "AssembledWorld",
+           "bundled_world_names", "load_world", "assemble_world", "compile_static"]
 
 
 def bundled_world_names() -> list[str]:
@@ -75,6 +75,13 @@ class AssembledWorld:
     geom_object: np.ndarray  # (ngeom,) int32 object id, -1 for robot geoms
     geom_reflectivity: np.ndarray  # (ngeom,) float64
     description: WorldDescription
+
+    def geom_classes(self) -> np.ndarray:
+        """(ngeom,) object class of every geom ("static", "ground", "dynamic"; "" for robot geoms)."""
+        out = np.full(self.model.ngeom, "", dtype=object)
+        ok = self.geom_object >= 0
+        out[ok] = [self.objects[int(o)]["class"] for o in self.geom_object[ok]]
+        return out
 
 
 def _load_generator(name: str):

@@ -94,7 +94,8 @@ def build(seed: int = 0) -> WorldDescription:
             "free_x_range": [0.0, LENGTH], "free_y_range": [-HALF_W, HALF_W],
             "obstacles": info_obs, "doors_x": [float(x) for x in door_x], "wall_fixtures": fixtures}
     return WorldDescription(name="narrow_corridor", spec=spec, classes={"floor": "ground"},
-                            start=(2.0, 0.0, 0.0), routes={"there_and_back": route, "there_and_back_short": short}, info=info,
+                            start=(2.0, 0.0, 0.0), routes={"there_and_back": route, "there_and_back_short": short},
+                            info=info,
                             reflectivity={n: 0.6 for n in OBSTACLES})
 
 
