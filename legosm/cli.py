@@ -1,4 +1,4 @@
-"""The ``legosm`` command line: ``legosm info``, ``legosm convert`` (slam, eval, map follow).
+"""The ``legosm`` command line: ``legosm info``, ``legosm convert``, ``legosm slam`` (eval, map follow).
 
 Each subcommand is one function decorated with :func:`_command` that adds its parser and
 returns the handler; handlers import what they need lazily so ``legosm --help`` is fast.
@@ -51,18 +51,19 @@ def _source_kind(path: Path) -> str:
                       f"metadata.yaml) or KITTI folder (velodyne/, times.txt)")
 
 
-def _open_source(path: Path, args):
-    """(kind, ScanSource) for any supported input."""
+def _open_source(path: Path, args, nonfinite: str = "error"):
+    """(kind, ScanSource) for any supported input; ``nonfinite="keep"`` lets NaN/inf points through."""
     kind = _source_kind(path)
     sensor = _sensor(args)
     if kind == "sequence":
         from legosm.io.sequence import SequenceReader
 
-        return kind, SequenceReader(path)
+        return kind, SequenceReader(path, nonfinite=nonfinite)
     if kind == "kitti":
         from legosm.io.kitti import KittiSequence
 
-        return kind, KittiSequence(path) if sensor is None else KittiSequence(path, sensor=sensor)
+        kw = {"nonfinite": nonfinite} if sensor is None else {"sensor": sensor, "nonfinite": nonfinite}
+        return kind, KittiSequence(path, **kw)
     from legosm.io.rosbag import RosbagSource
 
     return kind, RosbagSource(path, points_topic=args.topic, odom_topic=args.odom_topic, sensor=sensor)
@@ -173,6 +174,52 @@ def _convert(args) -> int:
         if close:
             close()
     print(f"wrote {to} {args.out} ({len(src)} scans)")
+    return 0
+
+
+# ------------------------------------------------------------------ slam
+
+@_command
+def _slam_parser(sub):
+    p = sub.add_parser("slam", help="run LeGO-LOAM(-SM) SLAM on a sequence folder, KITTI folder or ROS bag",
+                       description="Writes OUT/trajectory.tum, odometry.tum, loops.csv, scans.csv, timing.json "
+                                   "and config.yaml. Example: legosm slam runs/demo/sequence --out runs/demo/slam")
+    p.add_argument("source", type=Path, metavar="SOURCE")
+    p.add_argument("--out", type=Path, required=True, metavar="OUT")
+    p.add_argument("--config", type=Path, default=None, metavar="CFG.yaml",
+                   help="YAML overrides of the SLAM config (any subset; unknown keys are errors)")
+    p.add_argument("--loop", choices=("none", "euclidean"), default=None,
+                   help="loop closure method (default: the config's, euclidean)")
+    p.add_argument("--limit", type=int, default=None, metavar="N", help="process only the first N scans")
+    p.add_argument("--force", action="store_true", help="replace an existing OUT folder")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_source_options(p)
+    p.set_defaults(handler=_slam)
+
+
+def _slam(args) -> int:
+    import logging
+
+    from legosm.config import LegoSMConfig, load_config
+    from legosm.runner import run_slam
+
+    logging.basicConfig(format="legosm: warning: %(message)s", level=logging.WARNING)
+    cfg = load_config(args.config) if args.config else LegoSMConfig()
+    if args.loop:
+        cfg = cfg.with_overrides({"loop": {"method": args.loop}}, source="--loop")
+    if args.out.exists() and not args.force:
+        raise LegosmError(f"output folder exists: {args.out} (use --force to replace it)")
+    kind, src = _open_source(args.source, args, nonfinite="keep")
+    try:
+        res = run_slam(src, args.out, cfg, sensor=_sensor(args), progress=not args.quiet, overwrite=args.force,
+                       limit=args.limit, extra_config={"source": {"path": str(args.source), "kind": kind}})
+    finally:
+        close = getattr(src, "close", None)
+        if close:
+            close()
+    t = res.timing
+    print(f"wrote {args.out}: {len(res.trajectory)} poses, {len(res.loops)} loops, "
+          f"path {res.trajectory.path_length():.2f} m, {t.get('scans_per_s', 0.0):.1f} scans/s")
     return 0
 
 

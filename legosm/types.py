@@ -26,6 +26,7 @@ __all__ = [
     "quat_wxyz_from_matrix",
     "matrix_from_quat_wxyz",
     "interpolate_poses",
+    "Keyframe",
 ]
 
 #: One row per return, in the lidar frame at the time the point was measured.
@@ -58,10 +59,12 @@ def make_scan(xyz, intensity=None, ring=None, time=None) -> np.ndarray:
     return scan
 
 
-def validate_scan(scan, *, source: str = "scan", allow_empty: bool = False) -> np.ndarray:
+def validate_scan(scan, *, source: str = "scan", allow_empty: bool = False,
+                  allow_nonfinite: bool = False) -> np.ndarray:
     """Check that ``scan`` is a Scan array with finite coordinates; return it.
 
-    ``source`` names the file or stream in the error message.
+    ``source`` names the file or stream in the error message. ``allow_nonfinite`` lets NaN/inf
+    values through (a consumer such as :class:`legosm.pipeline.LegoSM` drops and counts them).
     """
     if not isinstance(scan, np.ndarray) or scan.dtype.names is None:
         raise ScanError(f"{source}: expected a structured array with dtype {SCAN_DTYPE.descr}, "
@@ -73,7 +76,7 @@ def validate_scan(scan, *, source: str = "scan", allow_empty: bool = False) -> n
         raise ScanError(f"{source}: expected a 1-D array of points, got shape {scan.shape}")
     if len(scan) == 0 and not allow_empty:
         raise ScanError(f"{source}: empty scan (0 points)")
-    for f in ("x", "y", "z", "intensity", "time"):
+    for f in () if allow_nonfinite else ("x", "y", "z", "intensity", "time"):
         col = scan[f]
         if not np.all(np.isfinite(col)):
             bad = int(np.count_nonzero(~np.isfinite(col)))
@@ -239,3 +242,18 @@ class Trajectory:
     def interpolate(self, t_query) -> np.ndarray:
         """(M, 4, 4) poses at ``t_query`` (clamped to the trajectory's time span)."""
         return interpolate_poses(self.stamps, self.poses, np.atleast_1d(t_query))
+
+
+# -------------------------------------------------------------------- Keyframe
+
+@dataclass
+class Keyframe:
+    """A mapping keyframe: pose T_world_lidar (4x4, updated on loop correction) and its downsampled feature clouds
+    in the lidar (body) frame at the scan stamp."""
+
+    id: int  # 0-based keyframe id = graph key index
+    scan_index: int  # index of the scan in the input sequence
+    stamp: float  # seconds
+    T_world_lidar: np.ndarray  # (4, 4) float64
+    corner: np.ndarray  # (N, 3) float32 body frame
+    surf: np.ndarray  # (M, 3) float32 body frame (surf + outlier points)

@@ -114,7 +114,7 @@ def read_kitti_calib(path) -> dict[str, np.ndarray]:
     return out
 
 
-def read_kitti_bin(path, elevations_deg=KITTI_HDL64.elevations_deg) -> np.ndarray:
+def read_kitti_bin(path, elevations_deg=KITTI_HDL64.elevations_deg, allow_nonfinite: bool = False) -> np.ndarray:
     """Scan from a KITTI ``.bin`` (float32 x, y, z, reflectance); ring from elevation, time 0."""
     path = Path(path)
     try:
@@ -127,8 +127,9 @@ def read_kitti_bin(path, elevations_deg=KITTI_HDL64.elevations_deg) -> np.ndarra
     pts = np.frombuffer(raw, dtype="<f4").reshape(-1, 4)
     scan = np.zeros(len(pts), dtype=SCAN_DTYPE)
     scan["x"], scan["y"], scan["z"], scan["intensity"] = pts[:, 0], pts[:, 1], pts[:, 2], pts[:, 3]
-    scan = validate_scan(scan, source=str(path), allow_empty=True)
-    scan["ring"] = ring_from_elevation(pts[:, 0], pts[:, 1], pts[:, 2], elevations_deg)
+    scan = validate_scan(scan, source=str(path), allow_empty=True, allow_nonfinite=allow_nonfinite)
+    with np.errstate(invalid="ignore"):
+        scan["ring"] = ring_from_elevation(pts[:, 0], pts[:, 1], pts[:, 2], elevations_deg)
     return scan
 
 
@@ -141,7 +142,10 @@ class KittiSequence:
     file the poses are taken as lidar poses unchanged.
     """
 
-    def __init__(self, folder, poses=None, calib=None, sensor: SensorSpec = KITTI_HDL64):
+    def __init__(self, folder, poses=None, calib=None, sensor: SensorSpec = KITTI_HDL64, nonfinite: str = "error"):
+        if nonfinite not in ("error", "keep"):
+            raise ValueError(f"nonfinite must be 'error' or 'keep', got {nonfinite!r}")
+        self._allow_nonfinite = nonfinite == "keep"
         self.folder = Path(folder)
         if not self.folder.is_dir():
             raise SequenceError(f"{self.folder}: no such KITTI sequence folder")
@@ -178,7 +182,7 @@ class KittiSequence:
     def __getitem__(self, i: int) -> np.ndarray:
         if not -len(self) <= i < len(self):
             raise IndexError(f"scan index {i} out of range for {len(self)} scans")
-        return read_kitti_bin(self.files[i], self.sensor.elevations_deg)
+        return read_kitti_bin(self.files[i], self.sensor.elevations_deg, allow_nonfinite=self._allow_nonfinite)
 
     def __iter__(self):
         return (self[i] for i in range(len(self)))

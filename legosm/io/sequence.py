@@ -236,10 +236,13 @@ class SequenceReader:
 
     Attributes: ``stamps`` (N,) float64 s, ``sensor`` (SensorSpec), ``source`` (dict),
     ``ground_truth`` (Trajectory of T_world_lidar, or None), ``objects`` (dict or None),
-    ``has_labels``.
+    ``has_labels``. ``nonfinite="keep"`` passes NaN/inf points through instead of raising.
     """
 
-    def __init__(self, path):
+    def __init__(self, path, nonfinite: str = "error"):
+        if nonfinite not in ("error", "keep"):
+            raise ValueError(f"nonfinite must be 'error' or 'keep', got {nonfinite!r}")
+        self._allow_nonfinite = nonfinite == "keep"
         self.path = Path(path)
         if not self.path.is_dir():
             raise SequenceError(f"{self.path}: no such sequence folder")
@@ -348,7 +351,8 @@ class SequenceReader:
     def __getitem__(self, i: int) -> np.ndarray:
         """Scan ``i`` (Scan array, lidar frame), validated."""
         path = self.path / "scans" / _scan_name(self._index(i))
-        return validate_scan(self._load(path), source=str(path), allow_empty=True)
+        return validate_scan(self._load(path), source=str(path), allow_empty=True,
+                             allow_nonfinite=self._allow_nonfinite)
 
     def labels(self, i: int) -> np.ndarray | None:
         """(N,) int32 object ids of scan ``i`` (-1 = none), or None without labels."""

@@ -1,0 +1,273 @@
+"""Strict, frozen configuration of every LeGO-LOAM-SM stage (defaults of ALGORITHM.md).
+
+Every model forbids unknown keys at every level and never changes values on its own;
+cross-field problems raise :class:`~legosm.errors.ConfigError`. Units are in the names
+(``_m`` metres, ``_deg`` degrees, ``_s`` seconds, ``_m2`` square metres).
+
+``LegoSMConfig.from_yaml(path)`` reads a YAML file of overrides (any subset of the tree);
+``LegoSMConfig().model_dump()`` is the fully resolved tree written to ``config.yaml``.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import pydantic
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from legosm.errors import ConfigError
+
+__all__ = [
+    "ProjectionConfig", "GroundConfig", "SegmentationConfig", "FeatureConfig", "DeskewConfig",
+    "OdometryConfig", "MappingConfig", "BackendConfig", "EuclideanLoopConfig", "LoopConfig",
+    "LegoSMConfig", "load_config",
+]
+
+PosFloat = Field(gt=0)
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ProjectionConfig(_Strict):
+    """Range-image projection (ALGORITHM §2)."""
+
+    ring_source: Literal["auto", "field", "elevation"] = "auto"
+    """Row of a point: the ``ring`` field, the nearest beam elevation, or ``auto`` (the field,
+    unless every point has ring 0 on a multi-beam sensor)."""
+    min_range_m: float = Field(default=1.0, ge=0)
+    max_range_m: float | None = Field(default=None, gt=0)
+    """None: the sensor's own maximum range."""
+
+
+class GroundConfig(_Strict):
+    """Ground marking between adjacent rings (ALGORITHM §2)."""
+
+    ground_rows: int | None = Field(default=None, ge=1)
+    """Pairs (i, i+1) with i < ground_rows are tested (LeGO-LOAM's groundScanInd). None: the
+    sensor preset's value (vlp16 7, hdl32e 20, os1-64 15), else the count of beams below 0 deg - 1."""
+    mount_angle_deg: float = 0.0
+    tolerance_deg: float = Field(default=10.0, gt=0, le=45)
+
+
+class SegmentationConfig(_Strict):
+    """Range-image segmentation by the angle criterion (Bogoslavskyi-Stachniss)."""
+
+    theta_deg: float = Field(default=60.0, gt=0, lt=90)
+    min_cluster_points: int = Field(default=30, ge=1)
+    """A cluster this big is always valid."""
+    min_valid_points: int = Field(default=5, ge=1)
+    min_valid_rows: int = Field(default=3, ge=1)
+    """...or at least ``min_valid_points`` spanning ``min_valid_rows`` rows."""
+    ground_stride: int = Field(default=5, ge=1)
+    """Keep every n-th ground column (and every n-th outlier column) in the segmented cloud."""
+
+
+class FeatureConfig(_Strict):
+    """Curvature features per ring and sector (ALGORITHM §3)."""
+
+    sectors: int = Field(default=6, ge=1)
+    edge_threshold: float = Field(default=0.1, ge=0)
+    surf_threshold: float = Field(default=0.1, ge=0)
+    sharp_per_sector: int = Field(default=2, ge=0)
+    less_sharp_per_sector: int = Field(default=20, ge=0)
+    flat_per_sector: int = Field(default=4, ge=0)
+    less_flat_leaf_m: float = Field(default=0.2, gt=0)
+    occlusion_m: float = Field(default=0.3, gt=0)
+    occlusion_max_column_gap: int = Field(default=10, ge=1)
+    parallel_ratio: float = Field(default=0.02, gt=0)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.less_sharp_per_sector < self.sharp_per_sector:
+            raise ValueError("less_sharp_per_sector must be >= sharp_per_sector (sharp points are also less-sharp)")
+        return self
+
+
+class DeskewConfig(_Strict):
+    """Motion compensation from the per-point ``time`` field (constant velocity)."""
+
+    enabled: bool = True
+    time_source: Literal["auto", "field", "azimuth"] = "auto"
+    """``auto``: the ``time`` field, unless every point has time 0 (then derived from azimuth)."""
+
+
+class OdometryConfig(_Strict):
+    """Two-step scan-to-scan odometry (ALGORITHM §3)."""
+
+    nearest_sq_dist_m2: float = Field(default=25.0, gt=0)
+    ring_window: int = Field(default=2, ge=1)
+    neighbours: int = Field(default=10, ge=3)
+    """k of the kd-tree query from which the second/third correspondence points are picked."""
+    weight_slope: float = Field(default=1.8, ge=0)
+    weight_min: float = Field(default=0.1, ge=0, lt=1)
+    weight_after_iteration: int = Field(default=5, ge=0)
+    correspondence_every: int = Field(default=5, ge=1)
+    max_iterations: int = Field(default=25, ge=1)
+    min_correspondences: int = Field(default=10, ge=3)
+    converge_rot_deg: float = Field(default=0.1, gt=0)
+    converge_trans_m: float = Field(default=0.001, gt=0)
+    degeneracy_eigen: float = Field(default=10.0, ge=0)
+    min_prev_corners: int = Field(default=10, ge=0)
+    min_prev_surfs: int = Field(default=100, ge=0)
+    max_step_m: float = Field(default=0.3, gt=0)
+    max_step_deg: float = Field(default=5.0, gt=0)
+    """A result further than this from the constant-velocity guess is rejected (the guess is
+    kept). Not in LeGO-LOAM: its solve can diverge in featureless corridors."""
+
+
+class MappingConfig(_Strict):
+    """Scan-to-map refinement, local map and keyframes (ALGORITHM §4)."""
+
+    interval_s: float = Field(default=0.0, ge=0)
+    """Map a scan only when at least this long after the last mapped one (0: every scan).
+    LeGO-LOAM uses 0.3 s; measured on loop_corridor_short, 0.3 s lets the scan-to-scan
+    odometry carry the robot through the turns and ATE grows from 0.16 m to 0.97 m."""
+    keyframe_distance_m: float = Field(default=0.3, gt=0)
+    keyframe_angle_deg: float | None = Field(default=None, gt=0)
+    """Also start a keyframe after this much rotation (None: distance only, as LeGO-LOAM)."""
+    local_map_radius_m: float = Field(default=50.0, gt=0)
+    local_map_keyframes: int = Field(default=50, ge=1)
+    """With loop closure on, the local map is the last N keyframes; off, those within the radius."""
+    keypose_leaf_m: float = Field(default=1.0, gt=0)
+    corner_leaf_m: float = Field(default=0.2, gt=0)
+    surf_leaf_m: float = Field(default=0.2, gt=0)
+    """LeGO-LOAM: 0.4 m. In a 2 m corridor 0.4 m voxel centroids at floor-wall junctions tilt the
+    fitted floor planes (10 % of floor matches off by > 15 deg), a 2 cm z / 0.2 deg bias per scan."""
+    knn: int = Field(default=5, ge=3)
+    max_sq_dist_m2: float = Field(default=1.0, gt=0)
+    line_ratio: float = Field(default=3.0, gt=1)
+    plane_tolerance_m: float = Field(default=0.05, gt=0)
+    """LeGO-LOAM: 0.2 m, which accepts neighbour sets spanning a floor and a wall."""
+    weight_slope: float = Field(default=0.9, ge=0)
+    weight_min: float = Field(default=0.1, ge=0, lt=1)
+    min_correspondences: int = Field(default=50, ge=6)
+    min_map_corners: int = Field(default=10, ge=0)
+    min_map_surfs: int = Field(default=100, ge=0)
+    max_iterations: int = Field(default=10, ge=1)
+    converge_rot_deg: float = Field(default=0.05, gt=0)
+    converge_trans_m: float = Field(default=0.0005, gt=0)
+    degeneracy_eigen: float = Field(default=100.0, ge=0)
+    max_correction_m: float = Field(default=1.0, gt=0)
+    max_correction_deg: float = Field(default=10.0, gt=0)
+    """A refinement that moves the guess further than this is rejected (guess kept)."""
+
+
+class BackendConfig(_Strict):
+    """iSAM2 pose graph (GTSAM); variances in GTSAM's Pose3 order (rot x y z, trans x y z)."""
+
+    prior_variances: tuple[float, float, float, float, float, float] = (1e-6, 1e-6, 1e-6, 1e-8, 1e-8, 1e-6)
+    odometry_variances: tuple[float, float, float, float, float, float] = (1e-6, 1e-6, 1e-6, 1e-8, 1e-8, 1e-6)
+    relinearize_threshold: float = Field(default=0.01, gt=0)
+    relinearize_skip: int = Field(default=1, ge=1)
+    factorization: Literal["QR", "CHOLESKY"] = "QR"
+    """GTSAM's default Cholesky fails (IndeterminantLinearSystem) on long chains with these
+    stiff odometry variances; QR solves them at the same cost."""
+    loop_extra_updates: int = Field(default=5, ge=0)
+    loop_robust: Literal["none", "cauchy"] = "none"
+    """LeGO-LOAM's loop factor is Gaussian with variance = ICP fitness. With the stiff odometry
+    noise a Cauchy(1) kernel treats any correction above ~2 sqrt(fitness) as an outlier."""
+    cauchy_k: float = Field(default=1.0, gt=0)
+
+    @model_validator(mode="after")
+    def _check(self):
+        for name in ("prior_variances", "odometry_variances"):
+            if any(v <= 0 for v in getattr(self, name)):
+                raise ValueError(f"{name} must all be > 0")
+        return self
+
+
+class EuclideanLoopConfig(_Strict):
+    """LeGO-LOAM's own loop closure: radius search over keyframes + ICP (ALGORITHM §4)."""
+
+    search_radius_m: float = Field(default=7.0, gt=0)
+    min_time_gap_s: float = Field(default=30.0, ge=0)
+    submap_keyframes: int = Field(default=25, ge=0)
+    """The candidate's submap spans keyframes cand - N .. cand + N."""
+    leaf_m: float = Field(default=0.4, gt=0)
+    icp_max_correspondence_m: float = Field(default=100.0, gt=0)
+    icp_max_iterations: int = Field(default=100, ge=1)
+    max_fitness_m2: float = Field(default=0.3, gt=0)
+    """PCL fitness: mean squared nearest-neighbour distance of the aligned source, m^2."""
+
+
+class LoopConfig(_Strict):
+    """Loop closure: which candidate sources run, and how often."""
+
+    method: Literal["none", "euclidean"] = "euclidean"
+    interval_s: float = Field(default=1.0, ge=0)
+    """Attempt a loop closure at most this often (scan time; LeGO-LOAM runs at 1 Hz)."""
+    euclidean: EuclideanLoopConfig = EuclideanLoopConfig()
+
+
+class LegoSMConfig(_Strict):
+    """The whole pipeline. ``LegoSMConfig.from_yaml(p)`` / ``.with_overrides(dict)``."""
+
+    projection: ProjectionConfig = ProjectionConfig()
+    ground: GroundConfig = GroundConfig()
+    segmentation: SegmentationConfig = SegmentationConfig()
+    features: FeatureConfig = FeatureConfig()
+    deskew: DeskewConfig = DeskewConfig()
+    odometry: OdometryConfig = OdometryConfig()
+    mapping: MappingConfig = MappingConfig()
+    backend: BackendConfig = BackendConfig()
+    loop: LoopConfig = LoopConfig()
+
+    def with_overrides(self, overrides: dict | None, source: str = "config") -> "LegoSMConfig":
+        """A new config with ``overrides`` (a nested dict, any subset) merged in."""
+        if not overrides:
+            return self
+        if not isinstance(overrides, dict):
+            raise ConfigError(f"{source}: expected a mapping of config sections, got {type(overrides).__name__}")
+        merged = _merge(self.model_dump(), overrides)
+        return _validate(merged, source)
+
+    @classmethod
+    def from_yaml(cls, path) -> "LegoSMConfig":
+        return load_config(path)
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def _validate(data: dict, source: str) -> LegoSMConfig:
+    try:
+        return LegoSMConfig.model_validate(data)
+    except pydantic.ValidationError as e:
+        err = e.errors()[0]
+        where = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        if err["type"] == "extra_forbidden":
+            parent = LegoSMConfig
+            for part in err["loc"][:-1]:
+                parent = parent.model_fields[part].annotation
+            valid = ", ".join(parent.model_fields)
+            raise ConfigError(f"{source}: unknown key '{where}'; valid keys here: {valid}") from None
+        raise ConfigError(f"{source}: {where}: {err['msg']}") from None
+
+
+def load_config(path) -> LegoSMConfig:
+    """Defaults overridden by the YAML file at ``path``; one-line ConfigError on any problem."""
+    import yaml
+
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read config: {e.strerror or e}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        line = f" line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{path}:{line} not valid YAML: {getattr(e, 'problem', e)}") from None
+    if data is None:
+        data = {}
+    return LegoSMConfig().with_overrides(data, source=str(path)) if data else LegoSMConfig()

@@ -1,0 +1,49 @@
+"""Motion compensation ("deskew") from the per-point ``time`` field, constant-velocity model.
+
+A point measured ``t`` seconds after the scan stamp sits in the lidar frame of that moment.
+With ``T_motion`` the lidar motion over one sweep period (pose at stamp + period in the frame
+at the stamp), LOAM's model places the point in the frame at the stamp as
+``p_stamp = T(s) p`` with ``s = t / period`` and ``T(s) = (Exp(s Log R), s t)``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from legosm.config import DeskewConfig
+from legosm.lie import interpolate_motion, se3_exp, se3_log
+from legosm.sensors import SensorSpec
+
+__all__ = ["point_times", "motion_per_period", "deskew_points"]
+
+
+def point_times(scan: np.ndarray, sensor: SensorSpec, cfg: DeskewConfig) -> tuple[np.ndarray, bool]:
+    """(N,) float64 time of each point since the stamp (s), and whether it was derived from azimuth.
+
+    ``auto`` uses the ``time`` field unless it is all zero (a source without per-point time,
+    e.g. KITTI or a PointCloud2 without ``time``); then times follow from the azimuth and the
+    sensor's spin direction and start angle, as a driver would stamp them.
+    """
+    t = scan["time"].astype(np.float64)
+    use_azimuth = cfg.time_source == "azimuth" or (cfg.time_source == "auto" and len(t) > 0 and not np.any(t))
+    if not use_azimuth:
+        return t, False
+    az = np.arctan2(scan["y"].astype(np.float64), scan["x"].astype(np.float64))
+    return sensor.time_from_azimuth(az), True
+
+
+def motion_per_period(T_prev_cur: np.ndarray, dt_s: float, period_s: float) -> np.ndarray:
+    """Constant-velocity motion over one ``period_s`` from a motion ``T_prev_cur`` that took ``dt_s``."""
+    if dt_s <= 0:
+        return np.eye(4)
+    if abs(dt_s - period_s) < 1e-9:
+        return T_prev_cur
+    return se3_exp(se3_log(T_prev_cur) * (period_s / dt_s))
+
+
+def deskew_points(xyz: np.ndarray, time_s: np.ndarray, T_motion: np.ndarray, period_s: float) -> np.ndarray:
+    """(N, 3) points moved into the lidar frame at the scan stamp (metres)."""
+    xyz = np.asarray(xyz, dtype=np.float64)
+    if len(xyz) == 0:
+        return xyz.reshape(0, 3)
+    R, t = interpolate_motion(T_motion, np.asarray(time_s, dtype=np.float64) / period_s)
+    return np.einsum("nij,nj->ni", R, xyz) + t

@@ -1,0 +1,214 @@
+"""Scan-to-map refinement against a local map of keyframes (LeGO-LOAM mapOptimization).
+
+Frames: keyframe clouds are stored in their lidar frame at the scan stamp; the local map is
+in the world frame; the unknown is ``T_world_lidar`` of the current scan, refined with
+right perturbations ``T <- T @ Exp(xi)`` (``xi = (rho, phi)`` in the lidar frame).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from legosm.config import MappingConfig
+from legosm.frontend.odometry import _jacobian_rows, degeneracy_projection, point_to_line, solve_projected
+from legosm.lie import se3_exp
+from legosm.types import Keyframe, transform_points
+from legosm.voxel import voxel_downsample
+
+__all__ = ["MapMatchResult", "ScanToMapMatcher", "LocalMap", "keyframe_due"]
+
+
+@dataclass
+class MapMatchResult:
+    """One scan-to-map registration."""
+
+    T_world_lidar: np.ndarray
+    ok: bool
+    """False when the map or the correspondences were too few: T is the guess."""
+    degenerate: bool = False
+    min_eigen: float = float("nan")
+    iterations: int = 0
+    correspondences: int = 0
+
+
+class ScanToMapMatcher:
+    """Edge (point-to-line) and planar (point-to-plane) matching against kd-trees of a local map."""
+
+    def __init__(self, cfg: MappingConfig | None = None):
+        self.cfg = cfg or MappingConfig()
+        self._corner = self._surf = None
+
+    def set_map(self, corner_world: np.ndarray, surf_world: np.ndarray) -> None:
+        """Local map clouds (N, 3), world frame, metres (already downsampled)."""
+        self._corner = np.asarray(corner_world, dtype=np.float64).reshape(-1, 3)
+        self._surf = np.asarray(surf_world, dtype=np.float64).reshape(-1, 3)
+        self._corner_tree = cKDTree(self._corner) if len(self._corner) >= self.cfg.knn else None
+        self._surf_tree = cKDTree(self._surf) if len(self._surf) >= self.cfg.knn else None
+
+    @property
+    def map_ready(self) -> bool:
+        c = self.cfg
+        return (self._corner is not None and self._corner_tree is not None and self._surf_tree is not None
+                and len(self._corner) > c.min_map_corners and len(self._surf) > c.min_map_surfs)
+
+    def _edges(self, q: np.ndarray):
+        """Query indices and line points (a, b) for corner points q (world)."""
+        c = self.cfg
+        d2, idx = self._corner_tree.query(q, k=c.knn)
+        ok = d2[:, -1] ** 2 < c.max_sq_dist_m2
+        nb = self._corner[idx[ok]]  # (n, k, 3)
+        mu = nb.mean(axis=1)
+        X = nb - mu[:, None]
+        cov = np.einsum("nki,nkj->nij", X, X) / c.knn
+        lam, V = np.linalg.eigh(cov)  # ascending
+        line = lam[:, 2] > c.line_ratio * lam[:, 1]
+        sel = np.nonzero(ok)[0][line]
+        v = V[line, :, 2]
+        mu = mu[line]
+        return sel, mu + 0.1 * v, mu - 0.1 * v
+
+    def _planes(self, q: np.ndarray):
+        """Query indices, unit normals and offsets (n . x + off = 0) for surf points q (world)."""
+        c = self.cfg
+        d2, idx = self._surf_tree.query(q, k=c.knn)
+        ok = d2[:, -1] ** 2 < c.max_sq_dist_m2
+        nb = self._surf[idx[ok]]
+        # Total least squares (PCA normal) on the neighbours. LeGO-LOAM solves [x y z] w = -1,
+        # which is ill-conditioned for planes passing near the world origin.
+        mu = nb.mean(axis=1)
+        X = nb - mu[:, None]
+        cov = np.einsum("nki,nkj->nij", X, X)
+        lam, V = np.linalg.eigh(cov)
+        n = V[:, :, 0]
+        off = -np.sum(n * mu, axis=1)
+        resid = np.abs(np.einsum("nkj,nj->nk", nb, n) + off[:, None])
+        flat = np.all(resid <= c.plane_tolerance_m, axis=1)
+        sel = np.nonzero(ok)[0][flat]
+        return sel, n[flat], off[flat]
+
+    def refine(self, corner_lidar: np.ndarray, surf_lidar: np.ndarray, T_guess: np.ndarray) -> MapMatchResult:
+        """T_world_lidar of a scan from its corner and surf clouds (lidar frame, metres)."""
+        c = self.cfg
+        T = np.array(T_guess, dtype=np.float64)
+        if not self.map_ready:
+            return MapMatchResult(T, ok=False)
+        pc = np.asarray(corner_lidar, dtype=np.float64).reshape(-1, 3)
+        ps = np.asarray(surf_lidar, dtype=np.float64).reshape(-1, 3)
+        rs = np.sqrt(np.maximum(np.linalg.norm(ps, axis=1), 1e-9))
+        P = None
+        min_eig, degenerate, n_corr, it, done = np.nan, False, 0, 0, False
+        for it in range(c.max_iterations):
+            R, t = T[:3, :3], T[:3, 3]
+            rows, res = [], []
+            if len(pc):
+                qc = pc @ R.T + t
+                sel, a, b = self._edges(qc)
+                d, g = point_to_line(qc[sel], a, b)
+                s = 1.0 - c.weight_slope * d
+                k = s > c.weight_min
+                rows.append(_jacobian_rows(g[k], R, pc[sel][k]) * s[k, None])
+                res.append(d[k] * s[k])
+            if len(ps):
+                qs = ps @ R.T + t
+                sel, n, off = self._planes(qs)
+                d = np.sum(n * qs[sel], axis=1) + off
+                s = 1.0 - c.weight_slope * np.abs(d) / rs[sel]
+                k = s > c.weight_min
+                rows.append(_jacobian_rows(n[k], R, ps[sel][k]) * s[k, None])
+                res.append(d[k] * s[k])
+            J = np.concatenate(rows) if rows else np.zeros((0, 6))
+            r = np.concatenate(res) if res else np.zeros(0)
+            n_corr = len(r)
+            if n_corr < c.min_correspondences:
+                break
+            if P is None:
+                P, min_eig, degenerate = degeneracy_projection(J.T @ J, c.degeneracy_eigen)
+            xi = solve_projected(J, r, P)
+            if not np.all(np.isfinite(xi)):
+                break
+            T = T @ se3_exp(xi)
+            done = True
+            if np.degrees(np.linalg.norm(xi[3:])) < c.converge_rot_deg and np.linalg.norm(xi[:3]) < c.converge_trans_m:
+                break
+        dev = np.linalg.inv(T_guess) @ T
+        cos = np.clip((np.trace(dev[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
+        if np.linalg.norm(dev[:3, 3]) > c.max_correction_m or np.degrees(np.arccos(cos)) > c.max_correction_deg:
+            return MapMatchResult(np.array(T_guess, dtype=np.float64), ok=False, degenerate=degenerate,
+                                  min_eigen=min_eig, iterations=it + 1, correspondences=n_corr)
+        return MapMatchResult(T, ok=done, degenerate=degenerate, min_eigen=min_eig, iterations=it + 1,
+                              correspondences=n_corr)
+
+
+def keyframe_due(T_last: np.ndarray | None, T_now: np.ndarray, cfg: MappingConfig) -> bool:
+    """True for the first scan, or once the lidar moved ``keyframe_distance_m`` (or turned
+    ``keyframe_angle_deg`` when set) since the last keyframe."""
+    if T_last is None:
+        return True
+    if np.linalg.norm(T_now[:3, 3] - T_last[:3, 3]) >= cfg.keyframe_distance_m:
+        return True
+    if cfg.keyframe_angle_deg is not None:
+        cos = (np.trace(T_last[:3, :3].T @ T_now[:3, :3]) - 1.0) / 2.0
+        return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) >= cfg.keyframe_angle_deg
+    return False
+
+
+class LocalMap:
+    """The keyframes around the robot, as world-frame corner and surf clouds.
+
+    ``recent=True`` (loop closure on): the last ``local_map_keyframes`` keyframes, so the map
+    never mixes in drifted old passes before a loop fixes them. Otherwise the keyframes within
+    ``local_map_radius_m``, thinned to the newest one per ``keypose_leaf_m`` voxel. World
+    clouds are cached per keyframe until :meth:`clear` (after a pose correction).
+    """
+
+    def __init__(self, cfg: MappingConfig | None = None, recent: bool = False):
+        self.cfg = cfg or MappingConfig()
+        self.recent = recent
+        self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._ids: tuple[int, ...] = ()
+        self._clouds = (np.zeros((0, 3)), np.zeros((0, 3)))
+
+    def clear(self) -> None:
+        self._cache.clear()
+        self._ids = ()
+
+    def select(self, keyframes: list[Keyframe], position: np.ndarray) -> list[int]:
+        """Ids of the keyframes that form the local map around ``position`` (world, metres)."""
+        c = self.cfg
+        if not keyframes:
+            return []
+        if self.recent:
+            return [kf.id for kf in keyframes[-c.local_map_keyframes:]]
+        xyz = np.array([kf.T_world_lidar[:3, 3] for kf in keyframes])
+        near = np.nonzero(np.sum((xyz - position) ** 2, axis=1) <= c.local_map_radius_m**2)[0]
+        if len(near) == 0:
+            return [keyframes[-1].id]
+        keys = np.floor(xyz[near] / c.keypose_leaf_m).astype(np.int64)
+        # Newest keyframe per voxel: unique on the reversed order keeps the last occurrence.
+        _, first = np.unique(keys[::-1], axis=0, return_index=True)
+        chosen = np.sort(near[::-1][first])
+        return [keyframes[i].id for i in chosen]
+
+    def build(self, keyframes: list[Keyframe], position: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(corner_world, surf_world, changed): the downsampled local map around ``position``."""
+        ids = tuple(self.select(keyframes, position))
+        if ids == self._ids:
+            return (*self._clouds, False)
+        corners, surfs = [], []
+        for i in ids:
+            if i not in self._cache:
+                kf = keyframes[i]  # keyframe ids are their list positions
+                self._cache[i] = (transform_points(kf.T_world_lidar, kf.corner),
+                                  transform_points(kf.T_world_lidar, kf.surf))
+            corners.append(self._cache[i][0])
+            surfs.append(self._cache[i][1])
+        keep = set(ids)
+        for stale in [k for k in self._cache if k not in keep]:
+            del self._cache[stale]
+        corner = voxel_downsample(np.concatenate(corners), self.cfg.corner_leaf_m)
+        surf = voxel_downsample(np.concatenate(surfs), self.cfg.surf_leaf_m)
+        self._ids = ids
+        self._clouds = (corner, surf)
+        return corner, surf, True

@@ -1,0 +1,1 @@
+"""Metrics against ground truth: trajectory accuracy (ATE, drift, length)."""

@@ -1,0 +1,89 @@
+"""Trajectory accuracy: Umeyama SE(3) alignment, absolute trajectory error, path length, end drift.
+
+Poses are (N, 4, 4) T_world_lidar matched by index (same stamps); positions in metres.
+Definitions follow evo: ``ate`` is the translation APE, after aligning the estimate to the
+reference with the least-squares rigid transform of Umeyama (1991) when ``align``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from legosm.errors import TrajectoryError
+from legosm.types import Trajectory
+
+__all__ = ["umeyama", "align_se3", "ate", "AteStats", "path_length", "end_drift"]
+
+
+def umeyama(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """(4, 4) rigid T minimising sum |dst - T src|^2 over (N, 3) point pairs (no scale)."""
+    src, dst = np.asarray(src, float), np.asarray(dst, float)
+    if src.shape != dst.shape or src.ndim != 2 or src.shape[1] != 3 or len(src) < 3:
+        raise TrajectoryError(f"umeyama needs two (N, 3) arrays with N >= 3, got {src.shape} and {dst.shape}")
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    cov = (dst - mu_d).T @ (src - mu_s) / len(src)
+    U, _, Vt = np.linalg.svd(cov)
+    S = np.eye(3)
+    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
+        S[2, 2] = -1.0
+    R = U @ S @ Vt
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, mu_d - R @ mu_s
+    return T
+
+
+def _pair(gt: Trajectory, est: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    if len(gt) != len(est):
+        raise TrajectoryError(f"trajectories differ in length: reference {len(gt)}, estimate {len(est)} poses")
+    if not np.allclose(gt.stamps, est.stamps, rtol=0, atol=1e-6):
+        raise TrajectoryError("trajectories have different stamps (associate them first)")
+    return gt.poses, est.poses
+
+
+def align_se3(gt: Trajectory, est: Trajectory) -> Trajectory:
+    """``est`` moved by the Umeyama transform that best fits its positions onto ``gt``'s."""
+    P_gt, P_est = _pair(gt, est)
+    T = umeyama(P_est[:, :3, 3], P_gt[:, :3, 3])
+    return Trajectory(est.stamps, T @ P_est)
+
+
+@dataclass(frozen=True)
+class AteStats:
+    """Statistics of the per-pose translation errors (metres)."""
+
+    rmse: float
+    mean: float
+    median: float
+    std: float
+    min: float
+    max: float
+    errors: np.ndarray
+
+
+def ate(gt: Trajectory, est: Trajectory, align: bool = True) -> AteStats:
+    """Translation APE of ``est`` against ``gt`` (aligned by Umeyama SE(3) unless ``align=False``)."""
+    if align:
+        est = align_se3(gt, est)
+    P_gt, P_est = _pair(gt, est)
+    e = np.linalg.norm(P_gt[:, :3, 3] - P_est[:, :3, 3], axis=1)
+    return AteStats(rmse=float(np.sqrt(np.mean(e**2))), mean=float(e.mean()), median=float(np.median(e)),
+                    std=float(e.std()), min=float(e.min()), max=float(e.max()), errors=e)
+
+
+def path_length(traj: Trajectory) -> float:
+    """Sum of distances between consecutive positions, metres."""
+    return traj.path_length()
+
+
+def end_drift(gt: Trajectory, est: Trajectory) -> tuple[float, float]:
+    """(metres, degrees) error of the last pose relative to the first, estimate vs truth.
+
+    Both trajectories are expressed relative to their own first pose, so no alignment is used.
+    """
+    P_gt, P_est = _pair(gt, est)
+    rel_gt = np.linalg.inv(P_gt[0]) @ P_gt[-1]
+    rel_est = np.linalg.inv(P_est[0]) @ P_est[-1]
+    E = np.linalg.inv(rel_gt) @ rel_est
+    cos = np.clip((np.trace(E[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
+    return float(np.linalg.norm(E[:3, 3])), float(np.degrees(np.arccos(cos)))

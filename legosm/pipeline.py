@@ -1,0 +1,309 @@
+"""LegoSM: the LeGO-LOAM(-SM) pipeline, one scan in, one pose estimate out.
+
+Per scan: validate -> range image -> ground -> segmentation -> features -> deskew ->
+two-step odometry -> (every ``mapping.interval_s``) scan-to-map refinement, keyframes,
+iSAM2 and loop closure. Poses are ``T_world_lidar`` (4x4, metres); the world frame is the
+lidar frame of the first scan. Scans are processed deterministically in call order.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from legosm.config import LegoSMConfig
+from legosm.errors import ScanError
+from legosm.frontend.deskew import deskew_points, motion_per_period, point_times
+from legosm.frontend.features import extract_features
+from legosm.frontend.ground import ground_rows_for, mark_ground
+from legosm.frontend.odometry import ScanToScanOdometry
+from legosm.frontend.projection import project
+from legosm.frontend.segmentation import segment
+from legosm.lie import orthonormalize
+from legosm.mapping import LocalMap, ScanToMapMatcher, keyframe_due
+from legosm.sensors import SensorSpec, sensor_preset
+from legosm.types import SCAN_DTYPE, Keyframe, Trajectory, se3_inverse
+from legosm.voxel import voxel_downsample
+
+__all__ = ["Estimate", "LegoSM", "STAGES"]
+
+log = logging.getLogger("legosm")
+
+STAGES = ("projection", "ground", "segmentation", "features", "deskew", "odometry", "mapping",
+          "backend", "loop", "total")
+
+
+@dataclass
+class Estimate:
+    """What :meth:`LegoSM.process` returns for one scan."""
+
+    index: int
+    stamp: float
+    T_world_lidar: np.ndarray
+    """Best current pose (mapping-corrected odometry), world frame."""
+    T_odom_lidar: np.ndarray
+    """Front-end scan-to-scan odometry, integrated from the first scan."""
+    mapped: bool = False
+    keyframe: int | None = None
+    """Id of the keyframe this scan started, if any."""
+    loop: object | None = None
+    """The LoopClosure accepted at this scan, if any."""
+    skipped: bool = False
+    """True when the scan had no usable points: the pose is extrapolated."""
+    degenerate_odometry: bool = False
+    degenerate_mapping: bool = False
+    n_points: int = 0
+    n_dropped_nonfinite: int = 0
+    time_from_azimuth: bool = False
+    timing_ms: dict = field(default_factory=dict)
+
+
+class LegoSM:
+    """LeGO-LOAM-SM. ``LegoSM(config, sensor).process(scan, stamp) -> Estimate``.
+
+    ``trajectory()`` gives the final per-scan poses after all loop corrections (each scan is
+    attached to the latest keyframe at its time and moves with it); ``odometry()`` the
+    front-end odometry alone. ``loops`` lists the accepted LoopClosures.
+    """
+
+    def __init__(self, config: LegoSMConfig | None = None, sensor: SensorSpec | str = "vlp16"):
+        from legosm.backend import PoseGraph
+        from legosm.loops import make_detectors
+
+        self.config = config or LegoSMConfig()
+        self.sensor = sensor_preset(sensor) if isinstance(sensor, str) else sensor
+        c = self.config
+        self.ground_rows = ground_rows_for(self.sensor, c.ground)
+        self._odometry = ScanToScanOdometry(c.odometry)
+        self._matcher = ScanToMapMatcher(c.mapping)
+        self._detectors = make_detectors(c.loop)
+        self._local_map = LocalMap(c.mapping, recent=bool(self._detectors))
+        self._graph = PoseGraph(c.backend)
+        self.keyframes: list[Keyframe] = []
+        self.loops: list = []
+        self.estimates: list[Estimate] = []
+        self._stamps: list[float] = []
+        self._anchor: list[tuple[int, np.ndarray]] = []  # (keyframe id, T_keyframe_lidar) per scan
+        self._odom: list[np.ndarray] = []
+        self._T_odom = np.eye(4)
+        self._motion = np.eye(4)       # last scan-to-scan motion T_prev_cur
+        self._motion_dt = 0.0
+        self._T_aft = np.eye(4)        # last mapped pose, world frame
+        self._T_odom_at_map = np.eye(4)
+        self._last_map_stamp = -np.inf
+        self._last_loop_stamp = -np.inf
+        self._timing: dict[str, list[float]] = {s: [] for s in STAGES}
+        self.counters = {"dropped_nonfinite": 0, "skipped_scans": 0, "time_from_azimuth": 0,
+                         "degenerate_odometry": 0, "degenerate_mapping": 0, "mapped": 0}
+
+    # ------------------------------------------------------------------ input
+
+    def _clean(self, scan) -> tuple[np.ndarray, int]:
+        if not isinstance(scan, np.ndarray) or scan.dtype.names is None:
+            raise ScanError(f"scan {len(self.estimates)}: expected a Scan structured array, got {type(scan).__name__}")
+        missing = [f for f in ("x", "y", "z") if f not in scan.dtype.names]
+        if missing:
+            raise ScanError(f"scan {len(self.estimates)}: missing field(s) {missing}")
+        out = np.zeros(len(scan), dtype=SCAN_DTYPE)
+        for f in SCAN_DTYPE.names:
+            if f in scan.dtype.names:
+                out[f] = scan[f]
+        finite = np.isfinite(out["x"]) & np.isfinite(out["y"]) & np.isfinite(out["z"])
+        finite &= np.isfinite(out["time"]) & np.isfinite(out["intensity"])
+        dropped = int(len(out) - np.count_nonzero(finite))
+        return (out[finite] if dropped else out), dropped
+
+    # ------------------------------------------------------------------ main
+
+    def process(self, scan: np.ndarray, stamp: float) -> Estimate:
+        """Register one scan (lidar frame, raw, stamp = sweep start in seconds)."""
+        c = self.config
+        idx = len(self.estimates)
+        stamp = float(stamp)
+        if self._stamps and stamp <= self._stamps[-1]:
+            raise ScanError(f"scan {idx}: stamp {stamp:.6f} is not after the previous one ({self._stamps[-1]:.6f})")
+        tm: dict[str, float] = {}
+        t_all = time.perf_counter()
+        scan, dropped = self._clean(scan)
+        self.counters["dropped_nonfinite"] += dropped
+        dt = stamp - self._stamps[-1] if self._stamps else 0.0
+        period = self.sensor.period_s
+
+        times, derived = point_times(scan, self.sensor, c.deskew)
+        if derived:
+            scan["time"] = times
+            self.counters["time_from_azimuth"] += 1
+
+        t0 = time.perf_counter()
+        image = project(scan, self.sensor, c.projection)
+        tm["projection"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        ground = mark_ground(image, self.sensor, c.ground)
+        tm["ground"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        cloud = segment(image, ground, self.ground_rows, c.segmentation, self.sensor)
+        tm["segmentation"] = time.perf_counter() - t0
+        if len(cloud.xyz) < 20:
+            return self._skip(idx, stamp, dt, len(scan), dropped, derived, tm, t_all)
+        t0 = time.perf_counter()
+        feats = extract_features(cloud, c.features)
+        tm["features"] = time.perf_counter() - t0
+
+        # Deskew the features with the previous motion (constant velocity) for odometry.
+        t0 = time.perf_counter()
+        prior = motion_per_period(self._motion, self._motion_dt, period) if c.deskew.enabled else None
+        sharp, flat = self._deskew_idx(cloud, feats.sharp, prior), self._deskew_idx(cloud, feats.flat, prior)
+        tm["deskew"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        degenerate_odom = False
+        if self._odometry.has_reference:
+            guess = motion_per_period(self._motion, self._motion_dt, dt)
+            res = self._odometry.register(sharp, cloud.ring[feats.sharp], flat, cloud.ring[feats.flat], guess)
+            T_prev_cur = res.T_prev_cur
+            degenerate_odom = any(res.degenerate)
+        else:
+            T_prev_cur = np.eye(4)
+        self._T_odom = orthonormalize(self._T_odom @ T_prev_cur)
+        if self._stamps:
+            self._motion, self._motion_dt = T_prev_cur, dt
+        tm["odometry"] = time.perf_counter() - t0
+
+        # Re-deskew the clouds that are kept (next reference, mapping) with the estimated motion.
+        t0 = time.perf_counter()
+        motion = motion_per_period(self._motion, self._motion_dt, period) if c.deskew.enabled else None
+        less_sharp = self._deskew_idx(cloud, feats.less_sharp, motion)
+        less_flat = self._deskew(feats.less_flat_xyz, feats.less_flat_time_s, motion)
+        outliers = self._deskew(cloud.outlier_xyz, cloud.outlier_time_s, motion)
+        self._odometry.set_reference(less_sharp, cloud.ring[feats.less_sharp], less_flat, feats.less_flat_ring,
+                                     feats.less_flat_ground)
+        tm["deskew"] += time.perf_counter() - t0
+
+        est = Estimate(index=idx, stamp=stamp, T_world_lidar=np.eye(4), T_odom_lidar=self._T_odom.copy(),
+                       degenerate_odometry=degenerate_odom, n_points=len(scan), n_dropped_nonfinite=dropped,
+                       time_from_azimuth=derived)
+        if stamp - self._last_map_stamp >= c.mapping.interval_s - 1e-6:
+            self._map(est, stamp, idx, less_sharp, less_flat, outliers, tm)
+        est.T_world_lidar = orthonormalize(self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom)
+        return self._finish(est, tm, t_all)
+
+    def _deskew_idx(self, cloud, idx, motion):
+        return self._deskew(cloud.xyz[idx], cloud.time_s[idx], motion)
+
+    def _deskew(self, xyz, time_s, motion):
+        if motion is None:
+            return np.asarray(xyz, dtype=np.float64)
+        return deskew_points(xyz, time_s, motion, self.sensor.period_s)
+
+    def _map(self, est, stamp, idx, less_sharp, less_flat, outliers, tm) -> None:
+        c = self.config
+        t0 = time.perf_counter()
+        guess = self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom
+        corner = voxel_downsample(less_sharp, c.mapping.corner_leaf_m)
+        surf = voxel_downsample(np.concatenate([voxel_downsample(less_flat, c.mapping.surf_leaf_m),
+                                                voxel_downsample(outliers, c.mapping.surf_leaf_m)]),
+                                c.mapping.surf_leaf_m)
+        T = guess
+        if self.keyframes:
+            cm, sm, changed = self._local_map.build(self.keyframes, guess[:3, 3])
+            if changed:
+                self._matcher.set_map(cm, sm)
+            res = self._matcher.refine(corner, surf, guess)
+            T = res.T_world_lidar
+            est.degenerate_mapping = res.degenerate
+        self._T_aft, self._T_odom_at_map, self._last_map_stamp = orthonormalize(T), self._T_odom.copy(), stamp
+        T = self._T_aft
+        est.mapped = True
+        tm["mapping"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        last = self.keyframes[-1].T_world_lidar if self.keyframes else None
+        if keyframe_due(last, T, c.mapping):
+            k = len(self.keyframes)
+            self._graph.add_keyframe(k, T)
+            self._graph.update()
+            T = self._graph.pose(k)
+            self.keyframes.append(Keyframe(id=k, scan_index=idx, stamp=stamp, T_world_lidar=T,
+                                           corner=corner.astype(np.float32), surf=surf.astype(np.float32)))
+            self._T_aft = T
+            est.keyframe = k
+        tm["backend"] = time.perf_counter() - t0
+
+        if est.keyframe is not None and self._detectors and stamp - self._last_loop_stamp >= c.loop.interval_s:
+            t0 = time.perf_counter()
+            self._last_loop_stamp = stamp
+            for det in self._detectors:
+                loop = det.detect(self.keyframes)
+                if loop is not None:
+                    self._graph.add_loop(loop.query, loop.match, loop.T_query_match, loop.fitness_m2)
+                    self.loops.append((idx, loop))
+                    est.loop = loop
+                    break
+            if est.loop is not None:
+                self._graph.update()
+                self._correct_poses()
+            tm["loop"] = time.perf_counter() - t0
+
+    def _correct_poses(self) -> None:
+        """After a loop: every keyframe takes its new estimate; the local map is rebuilt."""
+        poses = self._graph.poses()
+        for kf, T in zip(self.keyframes, poses):
+            kf.T_world_lidar = T
+        self._local_map.clear()
+        self._matcher.set_map(np.zeros((0, 3)), np.zeros((0, 3)))
+        self._T_aft = poses[-1]
+        self._T_odom_at_map = self._T_odom.copy()
+
+    def _skip(self, idx, stamp, dt, n_points, dropped, derived, tm, t_all) -> Estimate:
+        log.warning("scan %d at %.3f s: no usable points; pose extrapolated", idx, stamp)
+        self.counters["skipped_scans"] += 1
+        step = motion_per_period(self._motion, self._motion_dt, dt) if self._stamps else np.eye(4)
+        self._T_odom = self._T_odom @ step
+        est = Estimate(index=idx, stamp=stamp, T_world_lidar=self._T_aft @ se3_inverse(self._T_odom_at_map)
+                       @ self._T_odom, T_odom_lidar=self._T_odom.copy(), skipped=True, n_points=n_points,
+                       n_dropped_nonfinite=dropped, time_from_azimuth=derived)
+        return self._finish(est, tm, t_all)
+
+    def _finish(self, est: Estimate, tm: dict, t_all: float) -> Estimate:
+        tm["total"] = time.perf_counter() - t_all
+        for k, v in tm.items():
+            self._timing[k].append(v * 1e3)
+        est.timing_ms = {k: v * 1e3 for k, v in tm.items()}
+        self.counters["degenerate_odometry"] += int(est.degenerate_odometry)
+        self.counters["degenerate_mapping"] += int(est.degenerate_mapping)
+        self.counters["mapped"] += int(est.mapped)
+        if self.keyframes:
+            kf = self.keyframes[-1]
+            self._anchor.append((kf.id, se3_inverse(kf.T_world_lidar) @ est.T_world_lidar))
+        else:
+            self._anchor.append((-1, est.T_world_lidar.copy()))
+        self._stamps.append(est.stamp)
+        self._odom.append(est.T_odom_lidar)
+        self.estimates.append(est)
+        return est
+
+    # ------------------------------------------------------------------ results
+
+    def trajectory(self) -> Trajectory:
+        """Final T_world_lidar of every processed scan, after all loop corrections."""
+        poses = np.array([kf.T_world_lidar for kf in self.keyframes]) if self.keyframes else np.zeros((0, 4, 4))
+        out = np.empty((len(self._anchor), 4, 4))
+        for i, (k, rel) in enumerate(self._anchor):
+            out[i] = rel if k < 0 else poses[k] @ rel
+        return Trajectory(np.array(self._stamps), out)
+
+    def odometry(self) -> Trajectory:
+        """Front-end odometry T_odom_lidar of every processed scan."""
+        return Trajectory(np.array(self._stamps), np.array(self._odom).reshape(-1, 4, 4))
+
+    def timing(self) -> dict:
+        """Per stage median and p95 ms over the processed scans, and scans per second."""
+        out = {}
+        for k, v in self._timing.items():
+            if v:
+                out[k] = {"median_ms": float(np.median(v)), "p95_ms": float(np.percentile(v, 95)), "count": len(v)}
+        total = self._timing["total"]
+        out["scans_per_s"] = float(len(total) / (np.sum(total) / 1e3)) if total else 0.0
+        return out

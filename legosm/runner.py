@@ -1,0 +1,137 @@
+"""Run LegoSM over a whole ScanSource and write the SLAM output folder (ARCHITECTURE §5).
+
+``OUT/`` holds ``trajectory.tum`` (final T_world_lidar per scan, after loop closures),
+``odometry.tum`` (front-end odometry), ``loops.csv`` (accepted loops, 0-based scan indices),
+``scans.csv`` (per scan: mapped, keyframe, degeneracy, points), ``timing.json`` (per stage
+median / p95 ms, scans_per_s, counters) and ``config.yaml`` (the resolved config). The
+folder is written under a temporary name and renamed when complete.
+"""
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from legosm.config import LegoSMConfig
+from legosm.io.atomic import atomic_dir, atomic_write_text
+from legosm.io.tum import write_tum
+from legosm.sensors import SensorSpec, sensor_preset
+from legosm.types import Trajectory
+
+__all__ = ["SlamResult", "run_slam", "write_slam_outputs"]
+
+log = logging.getLogger("legosm")
+
+
+@dataclass
+class SlamResult:
+    """What a finished run produced (also written to ``out``)."""
+
+    out: Path | None
+    trajectory: Trajectory
+    odometry: Trajectory
+    loops: list
+    timing: dict
+    counters: dict
+    sensor: SensorSpec
+
+
+def _loops_csv(pipe) -> str:
+    lines = ["query_scan,match_scan,method,score,fitness"]
+    for _, lc in pipe.loops:
+        q, m = pipe.keyframes[lc.query].scan_index, pipe.keyframes[lc.match].scan_index
+        lines.append(f"{q},{m},{lc.method},{lc.score:.6g},{lc.fitness_m2:.6g}")
+    return "\n".join(lines) + "\n"
+
+
+def _scans_csv(pipe) -> str:
+    lines = ["scan,stamp,mapped,keyframe,skipped,degenerate_odometry,degenerate_mapping,points,dropped_nonfinite"]
+    for e in pipe.estimates:
+        kf = "" if e.keyframe is None else str(e.keyframe)
+        lines.append(f"{e.index},{e.stamp:.9f},{int(e.mapped)},{kf},{int(e.skipped)},{int(e.degenerate_odometry)},"
+                     f"{int(e.degenerate_mapping)},{e.n_points},{e.n_dropped_nonfinite}")
+    return "\n".join(lines) + "\n"
+
+
+def write_slam_outputs(pipe, out: Path, extra_config: dict | None = None) -> None:
+    """Write the outputs of a finished :class:`~legosm.pipeline.LegoSM` into the folder ``out``."""
+    import yaml
+
+    out = Path(out)
+    write_tum(out / "trajectory.tum", pipe.trajectory())
+    write_tum(out / "odometry.tum", pipe.odometry())
+    atomic_write_text(out / "loops.csv", _loops_csv(pipe))
+    atomic_write_text(out / "scans.csv", _scans_csv(pipe))
+    timing = {"stages": {k: v for k, v in pipe.timing().items() if k != "scans_per_s"},
+              "scans_per_s": pipe.timing().get("scans_per_s", 0.0), "scans": len(pipe.estimates),
+              "keyframes": len(pipe.keyframes), "loops": len(pipe.loops), "counters": dict(pipe.counters)}
+    atomic_write_text(out / "timing.json", json.dumps(timing, indent=2) + "\n")
+    doc = {"sensor": pipe.sensor.model_dump(mode="json"), "slam": pipe.config.model_dump(mode="json")}
+    doc.update(extra_config or {})
+    atomic_write_text(out / "config.yaml", yaml.safe_dump(doc, sort_keys=False))
+
+
+def run_slam(source, out=None, config: LegoSMConfig | None = None, *, sensor: SensorSpec | None = None,
+             progress: bool = True, overwrite: bool = False, limit: int | None = None,
+             extra_config: dict | None = None) -> SlamResult:
+    """Process every scan of ``source`` (a ScanSource) in order; write ``out`` when given.
+
+    The sensor is ``sensor``, else the source's own, else VLP-16 (with a warning).
+    """
+    from legosm.pipeline import LegoSM
+
+    sensor = sensor or getattr(source, "sensor", None)
+    if sensor is None:
+        log.warning("source has no sensor description; assuming vlp16 (pass a preset to override)")
+        sensor = sensor_preset("vlp16")
+    pipe = LegoSM(config, sensor)
+    n = len(source) if limit is None else min(limit, len(source))
+    stamps = np.asarray(source.stamps)
+    with _Progress(n, enabled=progress) as bar:
+        for i in range(n):
+            est = pipe.process(source[i], float(stamps[i]))
+            bar.update(i + 1, len(pipe.keyframes), len(pipe.loops), est.timing_ms.get("total", 0.0))
+    c = pipe.counters
+    if c["dropped_nonfinite"]:
+        log.warning("dropped %d NaN/inf points", c["dropped_nonfinite"])
+    if c["time_from_azimuth"]:
+        log.warning("%d scans had no per-point time: derived from azimuth (%s, %s spin)", c["time_from_azimuth"],
+                    sensor.name, sensor.rotation)
+    if c["skipped_scans"]:
+        log.warning("%d empty scans skipped (poses extrapolated)", c["skipped_scans"])
+    if out is not None:
+        out = Path(out)
+        with atomic_dir(out, overwrite=overwrite) as tmp:
+            write_slam_outputs(pipe, tmp, extra_config)
+    return SlamResult(out=out, trajectory=pipe.trajectory(), odometry=pipe.odometry(), loops=list(pipe.loops),
+                      timing=pipe.timing(), counters=dict(c), sensor=sensor)
+
+
+class _Progress:
+    """A rich progress bar over scans (silent when disabled)."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.enabled, self.total, self._p = enabled, total, None
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._p = Progress(TextColumn("slam"), BarColumn(), MofNCompleteColumn(), TextColumn("scans"),
+                               TextColumn("{task.fields[kf]} keyframes, {task.fields[loops]} loops, "
+                                          "{task.fields[ms]:.0f} ms/scan"), TimeElapsedColumn(), transient=True)
+            self._p.__enter__()
+            self._task = self._p.add_task("slam", total=self.total, kf=0, loops=0, ms=0.0)
+        return self
+
+    def update(self, done: int, keyframes: int, loops: int, ms: float):
+        if self._p is not None:
+            self._p.update(self._task, completed=done, kf=keyframes, loops=loops, ms=ms)
+
+    def __exit__(self, *exc):
+        if self._p is not None:
+            self._p.__exit__(*exc)
+        return False
