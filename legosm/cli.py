@@ -203,7 +203,22 @@ def _slam(args) -> int:
     from legosm.config import LegoSMConfig, load_config
     from legosm.runner import run_slam
 
-    logging.basicConfig(format="legosm: warning: %(message)s", level=logging.WARNING)
+    log = logging.getLogger("legosm")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("legosm: warning: %(message)s"))
+    log.addHandler(handler)
+    log.setLevel(logging.WARNING)
+    log.propagate = False
+    try:
+        return _slam_run(args)
+    finally:
+        log.removeHandler(handler)
+
+
+def _slam_run(args) -> int:
+    from legosm.config import LegoSMConfig, load_config
+    from legosm.runner import run_slam
+
     cfg = load_config(args.config) if args.config else LegoSMConfig()
     if args.loop:
         cfg = cfg.with_overrides({"loop": {"method": args.loop}}, source="--loop")

@@ -91,6 +91,12 @@ class DeskewConfig(_Strict):
     enabled: bool = True
     time_source: Literal["auto", "field", "azimuth"] = "auto"
     """``auto``: the ``time`` field, unless every point has time 0 (then derived from azimuth)."""
+    motion_window: int = Field(default=5, ge=1)
+    """Scans over which the deskew velocity is averaged (map-corrected poses)."""
+    reference: float = Field(default=0.5, ge=0, le=1)
+    """Fraction of the sweep whose lidar frame the pipeline registers in: 0 = the stamp (LOAM),
+    0.5 = mid-sweep (default; see :mod:`legosm.frontend.deskew` for why). Output poses are
+    always at the stamp."""
 
 
 class OdometryConfig(_Strict):

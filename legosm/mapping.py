@@ -84,7 +84,10 @@ class ScanToMapMatcher:
         n = V[:, :, 0]
         off = -np.sum(n * mu, axis=1)
         resid = np.abs(np.einsum("nkj,nj->nk", nb, n) + off[:, None])
-        flat = np.all(resid <= c.plane_tolerance_m, axis=1)
+        # Neighbours along one scan line (far walls: rings 1 m apart, columns 10 cm) pass any
+        # residual test for every plane through their line: require a second direction of spread.
+        spread = lam[:, 1] > 9.0 * lam[:, 0]
+        flat = np.all(resid <= c.plane_tolerance_m, axis=1) & spread
         sel = np.nonzero(ok)[0][flat]
         return sel, n[flat], off[flat]
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from legosm.config import LegoSMConfig
 from legosm.errors import ScanError
-from legosm.frontend.deskew import deskew_points, motion_per_period, point_times
+from legosm.frontend.deskew import deskew_points, motion_per_period, point_times, reference_to_stamp
 from legosm.frontend.features import extract_features
 from legosm.frontend.ground import ground_rows_for, mark_ground
 from legosm.frontend.odometry import ScanToScanOdometry
@@ -92,6 +92,8 @@ class LegoSM:
         self._motion_dt = 0.0
         self._T_aft = np.eye(4)        # last mapped pose, world frame
         self._T_odom_at_map = np.eye(4)
+        self._T_ref_stamp = np.eye(4)  # pose at the stamp in the frame at the deskew reference time
+        self._ref_world: list[np.ndarray] = []  # T_world_lidar per scan at the deskew reference time
         self._last_map_stamp = -np.inf
         self._last_loop_stamp = -np.inf
         self._timing: dict[str, list[float]] = {s: [] for s in STAGES}
@@ -153,7 +155,7 @@ class LegoSM:
 
         # Deskew the features with the previous motion (constant velocity) for odometry.
         t0 = time.perf_counter()
-        prior = motion_per_period(self._motion, self._motion_dt, period) if c.deskew.enabled else None
+        prior = self._deskew_motion(stamp) if c.deskew.enabled else None
         sharp, flat = self._deskew_idx(cloud, feats.sharp, prior), self._deskew_idx(cloud, feats.flat, prior)
         tm["deskew"] = time.perf_counter() - t0
 
@@ -173,7 +175,7 @@ class LegoSM:
 
         # Re-deskew the clouds that are kept (next reference, mapping) with the estimated motion.
         t0 = time.perf_counter()
-        motion = motion_per_period(self._motion, self._motion_dt, period) if c.deskew.enabled else None
+        motion = prior
         less_sharp = self._deskew_idx(cloud, feats.less_sharp, motion)
         less_flat = self._deskew(feats.less_flat_xyz, feats.less_flat_time_s, motion)
         outliers = self._deskew(cloud.outlier_xyz, cloud.outlier_time_s, motion)
@@ -181,13 +183,34 @@ class LegoSM:
                                      feats.less_flat_ground)
         tm["deskew"] += time.perf_counter() - t0
 
-        est = Estimate(index=idx, stamp=stamp, T_world_lidar=np.eye(4), T_odom_lidar=self._T_odom.copy(),
+        # Internal poses are at the deskew reference time; outputs at the stamp.
+        self._T_ref_stamp = reference_to_stamp(motion, c.deskew.reference) if motion is not None else np.eye(4)
+        est = Estimate(index=idx, stamp=stamp, T_world_lidar=np.eye(4), T_odom_lidar=self._T_odom @ self._T_ref_stamp,
                        degenerate_odometry=degenerate_odom, n_points=len(scan), n_dropped_nonfinite=dropped,
                        time_from_azimuth=derived)
-        if stamp - self._last_map_stamp >= c.mapping.interval_s - 1e-6:
+        # The first scan has no motion estimate to deskew it, so mapping (and keyframe 0) starts
+        # with the second: a crawler moving 0.6 m/s smears the first sweep by 6 cm.
+        if self._stamps and stamp - self._last_map_stamp >= c.mapping.interval_s - 1e-6:
             self._map(est, stamp, idx, less_sharp, less_flat, outliers, tm)
-        est.T_world_lidar = orthonormalize(self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom)
+        T_ref = orthonormalize(self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom)
+        self._ref_world.append(T_ref)
+        est.T_world_lidar = T_ref @ self._T_ref_stamp
         return self._finish(est, tm, t_all)
+
+    def _deskew_motion(self, stamp: float) -> np.ndarray:
+        """Lidar motion over one period for deskewing: the mean velocity of the last
+        ``deskew.motion_window`` map-corrected poses (identity before the second scan).
+
+        Not the scan-to-scan estimate of the scan itself: re-deskewing a reference cloud with its
+        own noisy motion feeds the error back with gain about -1 (a period-2 oscillation of 2 cm
+        lateral / 0.3 deg yaw per scan was measured on loop_corridor_short).
+        """
+        w = min(self.config.deskew.motion_window, len(self._ref_world) - 1)
+        if w < 1:
+            return motion_per_period(self._motion, self._motion_dt, self.sensor.period_s)
+        a, b = self._ref_world[-1 - w], self._ref_world[-1]
+        dt = self._stamps[-1] - self._stamps[-1 - w]
+        return motion_per_period(orthonormalize(se3_inverse(a) @ b), dt, self.sensor.period_s)
 
     def _deskew_idx(self, cloud, idx, motion):
         return self._deskew(cloud.xyz[idx], cloud.time_s[idx], motion)
@@ -195,7 +218,7 @@ class LegoSM:
     def _deskew(self, xyz, time_s, motion):
         if motion is None:
             return np.asarray(xyz, dtype=np.float64)
-        return deskew_points(xyz, time_s, motion, self.sensor.period_s)
+        return deskew_points(xyz, time_s, motion, self.sensor.period_s, self.config.deskew.reference)
 
     def _map(self, est, stamp, idx, less_sharp, less_flat, outliers, tm) -> None:
         c = self.config
@@ -261,8 +284,11 @@ class LegoSM:
         self.counters["skipped_scans"] += 1
         step = motion_per_period(self._motion, self._motion_dt, dt) if self._stamps else np.eye(4)
         self._T_odom = self._T_odom @ step
-        est = Estimate(index=idx, stamp=stamp, T_world_lidar=self._T_aft @ se3_inverse(self._T_odom_at_map)
-                       @ self._T_odom, T_odom_lidar=self._T_odom.copy(), skipped=True, n_points=n_points,
+        T_ref = self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom
+        self._ref_world.append(T_ref)
+        est = Estimate(index=idx, stamp=stamp, T_world_lidar=T_ref @ self._T_ref_stamp,
+                       T_odom_lidar=self._T_odom @ self._T_ref_stamp,
+                       skipped=True, n_points=n_points,
                        n_dropped_nonfinite=dropped, time_from_azimuth=derived)
         return self._finish(est, tm, t_all)
 

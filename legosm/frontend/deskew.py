@@ -4,6 +4,12 @@ A point measured ``t`` seconds after the scan stamp sits in the lidar frame of t
 With ``T_motion`` the lidar motion over one sweep period (pose at stamp + period in the frame
 at the stamp), LOAM's model places the point in the frame at the stamp as
 ``p_stamp = T(s) p`` with ``s = t / period`` and ``T(s) = (Exp(s Log R), s t)``.
+
+The pipeline deskews to the middle of the sweep instead (``reference`` 0.5): a motion error
+then twists the cloud symmetrically and biases the registered pose by nothing to first
+order. Deskewed to the stamp, a yaw-rate error e biases the pose by about -e/2, and with the
+motion model taken from the last two poses the error obeys e_k = -(e_k-1 - e_k-2)/2, whose
+root -1 is a sustained period-2 oscillation (measured: 2 cm lateral, 0.3 deg yaw RPE per scan).
 """
 from __future__ import annotations
 
@@ -13,7 +19,7 @@ from legosm.config import DeskewConfig
 from legosm.lie import interpolate_motion, se3_exp, se3_log
 from legosm.sensors import SensorSpec
 
-__all__ = ["point_times", "motion_per_period", "deskew_points"]
+__all__ = ["point_times", "motion_per_period", "deskew_points", "reference_to_stamp"]
 
 
 def point_times(scan: np.ndarray, sensor: SensorSpec, cfg: DeskewConfig) -> tuple[np.ndarray, bool]:
@@ -40,10 +46,22 @@ def motion_per_period(T_prev_cur: np.ndarray, dt_s: float, period_s: float) -> n
     return se3_exp(se3_log(T_prev_cur) * (period_s / dt_s))
 
 
-def deskew_points(xyz: np.ndarray, time_s: np.ndarray, T_motion: np.ndarray, period_s: float) -> np.ndarray:
-    """(N, 3) points moved into the lidar frame at the scan stamp (metres)."""
+def deskew_points(xyz: np.ndarray, time_s: np.ndarray, T_motion: np.ndarray, period_s: float,
+                  reference: float = 0.0) -> np.ndarray:
+    """(N, 3) points moved into the lidar frame at ``stamp + reference * period`` (metres).
+
+    ``reference`` 0 is the scan stamp (LOAM), 0.5 the middle of the sweep.
+    """
     xyz = np.asarray(xyz, dtype=np.float64)
     if len(xyz) == 0:
         return xyz.reshape(0, 3)
-    R, t = interpolate_motion(T_motion, np.asarray(time_s, dtype=np.float64) / period_s)
+    R, t = interpolate_motion(T_motion, np.asarray(time_s, dtype=np.float64) / period_s - reference)
     return np.einsum("nij,nj->ni", R, xyz) + t
+
+
+def reference_to_stamp(T_motion: np.ndarray, reference: float) -> np.ndarray:
+    """(4, 4) T_ref_stamp: the lidar pose at the stamp in the frame at ``stamp + reference * period``."""
+    R, t = interpolate_motion(T_motion, np.array([-reference]))
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R[0], t[0]
+    return T

@@ -13,7 +13,7 @@ import numpy as np
 from legosm.errors import TrajectoryError
 from legosm.types import Trajectory
 
-__all__ = ["umeyama", "align_se3", "ate", "AteStats", "path_length", "end_drift"]
+__all__ = ["umeyama", "align_se3", "ate", "rpe", "ErrorStats", "AteStats", "path_length", "end_drift"]
 
 
 def umeyama(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -49,8 +49,8 @@ def align_se3(gt: Trajectory, est: Trajectory) -> Trajectory:
 
 
 @dataclass(frozen=True)
-class AteStats:
-    """Statistics of the per-pose translation errors (metres)."""
+class ErrorStats:
+    """Statistics of per-pose (or per-pair) errors, in the unit of ``errors``."""
 
     rmse: float
     mean: float
@@ -60,15 +60,42 @@ class AteStats:
     max: float
     errors: np.ndarray
 
+    @classmethod
+    def of(cls, e: np.ndarray) -> "ErrorStats":
+        e = np.asarray(e, dtype=np.float64)
+        if len(e) == 0:
+            raise TrajectoryError("no errors to summarise (trajectories too short)")
+        return cls(rmse=float(np.sqrt(np.mean(e**2))), mean=float(e.mean()), median=float(np.median(e)),
+                   std=float(e.std()), min=float(e.min()), max=float(e.max()), errors=e)
+
+
+AteStats = ErrorStats
+
 
 def ate(gt: Trajectory, est: Trajectory, align: bool = True) -> AteStats:
     """Translation APE of ``est`` against ``gt`` (aligned by Umeyama SE(3) unless ``align=False``)."""
     if align:
         est = align_se3(gt, est)
     P_gt, P_est = _pair(gt, est)
-    e = np.linalg.norm(P_gt[:, :3, 3] - P_est[:, :3, 3], axis=1)
-    return AteStats(rmse=float(np.sqrt(np.mean(e**2))), mean=float(e.mean()), median=float(np.median(e)),
-                    std=float(e.std()), min=float(e.min()), max=float(e.max()), errors=e)
+    return ErrorStats.of(np.linalg.norm(P_gt[:, :3, 3] - P_est[:, :3, 3], axis=1))
+
+
+def rpe(gt: Trajectory, est: Trajectory, delta: int = 1) -> tuple[ErrorStats, ErrorStats]:
+    """Relative pose error over ``delta`` scans: (translation in metres, rotation in degrees).
+
+    For every pair (i, i + delta): E = (gt_i^-1 gt_{i+d})^-1 (est_i^-1 est_{i+d}); as evo_rpe
+    with ``--delta delta --delta_unit f`` and all pairs.
+    """
+    P_gt, P_est = _pair(gt, est)
+    if delta < 1:
+        raise TrajectoryError(f"delta must be >= 1 scan, got {delta}")
+    from legosm.types import se3_inverse
+
+    rel_gt = se3_inverse(P_gt[:-delta]) @ P_gt[delta:]
+    rel_est = se3_inverse(P_est[:-delta]) @ P_est[delta:]
+    E = se3_inverse(rel_gt) @ rel_est
+    cos = np.clip((np.trace(E[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    return ErrorStats.of(np.linalg.norm(E[:, :3, 3], axis=1)), ErrorStats.of(np.degrees(np.arccos(cos)))
 
 
 def path_length(traj: Trajectory) -> float:
