@@ -153,9 +153,9 @@ class LegoSM:
         feats = extract_features(cloud, c.features)
         tm["features"] = time.perf_counter() - t0
 
-        # Deskew the features with the previous motion (constant velocity) for odometry.
+        # Deskew the features for odometry with the recent mean velocity (constant velocity model).
         t0 = time.perf_counter()
-        prior = self._deskew_motion(stamp) if c.deskew.enabled else None
+        prior = self._deskew_motion() if c.deskew.enabled else None
         sharp, flat = self._deskew_idx(cloud, feats.sharp, prior), self._deskew_idx(cloud, feats.flat, prior)
         tm["deskew"] = time.perf_counter() - t0
 
@@ -173,9 +173,12 @@ class LegoSM:
             self._motion, self._motion_dt = T_prev_cur, dt
         tm["odometry"] = time.perf_counter() - t0
 
-        # Re-deskew the clouds that are kept (next reference, mapping) with the estimated motion.
+        # The clouds that are kept (next odometry reference, mapping) use the same motion, except
+        # while there is no map-corrected history yet: then this scan's odometry is the best guess.
         t0 = time.perf_counter()
         motion = prior
+        if c.deskew.enabled and len(self._ref_world) < 2:
+            motion = motion_per_period(self._motion, self._motion_dt, period)
         less_sharp = self._deskew_idx(cloud, feats.less_sharp, motion)
         less_flat = self._deskew(feats.less_flat_xyz, feats.less_flat_time_s, motion)
         outliers = self._deskew(cloud.outlier_xyz, cloud.outlier_time_s, motion)
@@ -197,7 +200,7 @@ class LegoSM:
         est.T_world_lidar = T_ref @ self._T_ref_stamp
         return self._finish(est, tm, t_all)
 
-    def _deskew_motion(self, stamp: float) -> np.ndarray:
+    def _deskew_motion(self) -> np.ndarray:
         """Lidar motion over one period for deskewing: the mean velocity of the last
         ``deskew.motion_window`` map-corrected poses (identity before the second scan).
 

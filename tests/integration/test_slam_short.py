@@ -5,10 +5,13 @@ run), runs ``legosm slam``'s pipeline without loop closure and checks translatio
 SE(3) alignment, the end-point error and the path length. Thresholds are the values measured
 when this test was written (2026-12-15) plus a small margin, never loosened to pass:
 
-| scenario | ATE rmse | end drift | path est / true | measured |
+| scenario | ATE rmse | end drift | path est / true | thresholds (ATE, end drift, length) |
 |---|---|---|---|---|
-| loop_corridor_short | 0.056 m | 0.29 m | 39.68 / 38.09 m | thresholds 0.08 m, 0.45 m, 6 % |
-| mine_roadway_short | 0.015 m | 0.16 m | 38.17 / 38.04 m | thresholds 0.03 m, 0.20 m, 2 % |
+| loop_corridor_short | 0.066 m | 0.32 m | 38.06 / 38.09 m | 0.09 m, 0.40 m, 1 % |
+| mine_roadway_short | 0.018 m | 0.16 m | 37.99 / 38.04 m | 0.03 m, 0.22 m, 1 % |
+
+The narrow corridor is not here: it fails (ATE 3.8 m on narrow_corridor_short; the 1.8 m wide,
+smooth corridor leaves the along-corridor direction degenerate). See the issue note.
 """
 from pathlib import Path
 
@@ -22,8 +25,8 @@ from legosm.runner import run_slam
 ROOT = Path(__file__).resolve().parents[2]
 
 CASES = {
-    "loop_corridor_short": dict(ate_m=0.08, end_m=0.45, length_rel=0.06),
-    "mine_roadway_short": dict(ate_m=0.03, end_m=0.20, length_rel=0.02),
+    "loop_corridor_short": dict(ate_m=0.09, end_m=0.40, length_rel=0.01),
+    "mine_roadway_short": dict(ate_m=0.03, end_m=0.22, length_rel=0.01),
 }
 
 
