@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["skew", "so3_exp", "so3_log", "se3_exp", "se3_log", "interpolate_motion"]
+__all__ = ["skew", "so3_exp", "so3_log", "se3_exp", "se3_log", "interpolate_motion", "residual_jacobian",
+           "orthonormalize"]
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -63,6 +64,15 @@ def se3_log(T: np.ndarray) -> np.ndarray:
     phi = so3_log(T[:3, :3])
     rho = np.linalg.solve(_v_matrix(phi), T[:3, 3])
     return np.concatenate([rho, phi])
+
+
+def residual_jacobian(grad_q: np.ndarray, R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(N, 6) d r / d xi of residuals r(q), q = R p + t, under a right perturbation T <- T Exp(xi).
+
+    ``grad_q`` (N, 3) is d r / d q; the rows are g^T [R, -R [p]x] (translation part first).
+    """
+    gR = grad_q @ R  # (N, 3): R^T g per row
+    return np.concatenate([gR, -np.einsum("ni,nij->nj", gR, skew(p))], axis=1)
 
 
 def interpolate_motion(T_motion: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

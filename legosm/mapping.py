@@ -12,8 +12,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from legosm.config import MappingConfig
-from legosm.frontend.odometry import _jacobian_rows, degeneracy_projection, point_to_line, solve_projected
-from legosm.lie import se3_exp
+from legosm.frontend.odometry import degeneracy_projection, point_to_line, solve_projected
+from legosm.lie import residual_jacobian, se3_exp
 from legosm.types import Keyframe, transform_points
 from legosm.voxel import voxel_downsample
 
@@ -111,7 +111,7 @@ class ScanToMapMatcher:
                 d, g = point_to_line(qc[sel], a, b)
                 s = 1.0 - c.weight_slope * d
                 k = s > c.weight_min
-                rows.append(_jacobian_rows(g[k], R, pc[sel][k]) * s[k, None])
+                rows.append(residual_jacobian(g[k], R, pc[sel][k]) * s[k, None])
                 res.append(d[k] * s[k])
             if len(ps):
                 qs = ps @ R.T + t
@@ -119,7 +119,7 @@ class ScanToMapMatcher:
                 d = np.sum(n * qs[sel], axis=1) + off
                 s = 1.0 - c.weight_slope * np.abs(d) / rs[sel]
                 k = s > c.weight_min
-                rows.append(_jacobian_rows(n[k], R, ps[sel][k]) * s[k, None])
+                rows.append(residual_jacobian(n[k], R, ps[sel][k]) * s[k, None])
                 res.append(d[k] * s[k])
             J = np.concatenate(rows) if rows else np.zeros((0, 6))
             r = np.concatenate(res) if res else np.zeros(0)

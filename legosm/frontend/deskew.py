@@ -6,10 +6,12 @@ at the stamp), LOAM's model places the point in the frame at the stamp as
 ``p_stamp = T(s) p`` with ``s = t / period`` and ``T(s) = (Exp(s Log R), s t)``.
 
 The pipeline deskews to the middle of the sweep instead (``reference`` 0.5): a motion error
-then twists the cloud symmetrically and biases the registered pose by nothing to first
-order. Deskewed to the stamp, a yaw-rate error e biases the pose by about -e/2, and with the
-motion model taken from the last two poses the error obeys e_k = -(e_k-1 - e_k-2)/2, whose
-root -1 is a sustained period-2 oscillation (measured: 2 cm lateral, 0.3 deg yaw RPE per scan).
+then twists the cloud symmetrically about the registration frame instead of biasing it by half
+the error. What removed the measured period-2 oscillation (2 cm lateral, 0.3 deg yaw RPE per
+scan on loop_corridor_short) was the velocity source, not the reference: re-deskewing a
+cloud with its own scan-to-scan estimate feeds the error back with gain about -1, so the
+pipeline uses the mean velocity of the last few map-corrected poses. With that, references
+0.5 and 0 measured within 0.01 m ATE of each other there (0.06-0.07 m).
 """
 from __future__ import annotations
 

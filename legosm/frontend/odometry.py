@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from legosm.config import OdometryConfig
-from legosm.lie import se3_exp, skew
+from legosm.lie import residual_jacobian, se3_exp
 
 __all__ = ["OdometryResult", "ScanToScanOdometry", "point_to_line", "point_to_plane", "solve_projected",
            "degeneracy_projection"]
@@ -39,12 +39,6 @@ class OdometryResult:
     correspondences: tuple[int, int] = (0, 0)
     """Plane / edge correspondences at the last iteration."""
     info: dict = field(default_factory=dict)
-
-
-def _jacobian_rows(grad_q: np.ndarray, R: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """(N, 6) d(residual)/d(xi) for q = R p + t under a right perturbation: g^T [R, -R [p]x]."""
-    gR = grad_q @ R  # (N, 3) = R^T g per row
-    return np.concatenate([gR, -np.einsum("ni,nij->nj", gR, skew(p))], axis=1)
 
 
 def point_to_line(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -209,7 +203,7 @@ class ScanToScanOdometry:
             n_corr = int(ok.sum())
             if n_corr < cfg.min_correspondences:
                 continue
-            J = _jacobian_rows(g[ok], R, p[sel][ok])[:, params] * s[ok, None]
+            J = residual_jacobian(g[ok], R, p[sel][ok])[:, params] * s[ok, None]
             r = d[ok] * s[ok]
             if P is None:
                 # LeGO-LOAM computes P once at iteration 0. Correspondences found later can be
