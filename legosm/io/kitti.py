@@ -14,7 +14,7 @@ import numpy as np
 
 from legosm.errors import FormatError, SequenceError, TrajectoryError
 from legosm.io.atomic import atomic_write_text
-from legosm.io.source import ring_from_elevation
+from legosm.io.source import nonfinite_allowed, ring_from_elevation
 from legosm.io.tum import _check_stamps, _rows_from_text
 from legosm.sensors import SensorSpec
 from legosm.types import SCAN_DTYPE, Trajectory, is_se3, se3_inverse, validate_scan
@@ -143,9 +143,7 @@ class KittiSequence:
     """
 
     def __init__(self, folder, poses=None, calib=None, sensor: SensorSpec = KITTI_HDL64, nonfinite: str = "error"):
-        if nonfinite not in ("error", "keep"):
-            raise ValueError(f"nonfinite must be 'error' or 'keep', got {nonfinite!r}")
-        self._allow_nonfinite = nonfinite == "keep"
+        self._allow_nonfinite = nonfinite_allowed(nonfinite)
         self.folder = Path(folder)
         if not self.folder.is_dir():
             raise SequenceError(f"{self.folder}: no such KITTI sequence folder")

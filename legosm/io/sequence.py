@@ -23,7 +23,7 @@ import yaml
 
 from legosm.errors import FormatError, SequenceError, TrajectoryError
 from legosm.io.atomic import atomic_dir
-from legosm.io.source import _poses_at
+from legosm.io.source import _poses_at, nonfinite_allowed
 from legosm.io.tum import _check_stamps, _rows_from_text, format_tum, read_tum
 from legosm.sensors import SensorSpec
 from legosm.types import Trajectory, is_se3, validate_scan
@@ -240,9 +240,7 @@ class SequenceReader:
     """
 
     def __init__(self, path, nonfinite: str = "error"):
-        if nonfinite not in ("error", "keep"):
-            raise ValueError(f"nonfinite must be 'error' or 'keep', got {nonfinite!r}")
-        self._allow_nonfinite = nonfinite == "keep"
+        self._allow_nonfinite = nonfinite_allowed(nonfinite)
         self.path = Path(path)
         if not self.path.is_dir():
             raise SequenceError(f"{self.path}: no such sequence folder")

@@ -12,7 +12,7 @@ import numpy as np
 from legosm.sensors import SensorSpec
 from legosm.types import Trajectory
 
-__all__ = ["ScanSource", "ring_from_elevation"]
+__all__ = ["ScanSource", "ring_from_elevation", "nonfinite_allowed"]
 
 
 @runtime_checkable
@@ -32,6 +32,13 @@ class ScanSource(Protocol):
     def __len__(self) -> int: ...
 
     def __getitem__(self, i: int) -> np.ndarray: ...
+
+
+def nonfinite_allowed(nonfinite: str) -> bool:
+    """A reader's ``nonfinite`` option: "error" (raise on NaN/inf points) or "keep" (pass them on)."""
+    if nonfinite not in ("error", "keep"):
+        raise ValueError(f"nonfinite must be 'error' or 'keep', got {nonfinite!r}")
+    return nonfinite == "keep"
 
 
 def ring_from_elevation(x, y, z, elevations_deg) -> np.ndarray:
