@@ -69,6 +69,13 @@ def _open_source(path: Path, args, nonfinite: str = "error"):
     return kind, RosbagSource(path, points_topic=args.topic, odom_topic=args.odom_topic, sensor=sensor)
 
 
+def _close(src) -> None:
+    """Release a source that holds files open (ROS bags)."""
+    close = getattr(src, "close", None)
+    if close:
+        close()
+
+
 def _sensor(args):
     name = getattr(args, "sensor", None)
     if not name:
@@ -127,9 +134,7 @@ def _info(args) -> int:
 
         for t, (typ, count) in sorted(bag_topics(args.path).items()):
             rows.append(("topic", f"{t} ({typ}, {count} msgs)"))
-    close = getattr(src, "close", None)
-    if close:
-        close()
+    _close(src)
     width = max(len(k) for k, _ in rows) + 1
     for k, v in rows:
         print(f"{k + ':':<{width}} {v}")
@@ -170,9 +175,7 @@ def _convert(args) -> int:
             write_rosbag(src, args.out, version=1 if to == "rosbag1" else 2, points_topic=args.topic,
                          odom_topic=args.odom_topic or "/ground_truth", overwrite=args.overwrite)
     finally:
-        close = getattr(src, "close", None)
-        if close:
-            close()
+        _close(src)
     print(f"wrote {to} {args.out} ({len(src)} scans)")
     return 0
 
@@ -229,9 +232,7 @@ def _slam_run(args) -> int:
         res = run_slam(src, args.out, cfg, sensor=_sensor(args), progress=not args.quiet, overwrite=args.force,
                        limit=args.limit, extra_config={"source": {"path": str(args.source), "kind": kind}})
     finally:
-        close = getattr(src, "close", None)
-        if close:
-            close()
+        _close(src)
     t = res.timing
     print(f"wrote {args.out}: {len(res.trajectory)} poses, {len(res.loops)} loops, "
           f"path {res.trajectory.path_length():.2f} m, {t.get('scans_per_s', 0.0):.1f} scans/s")

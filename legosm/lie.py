@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["skew", "so3_exp", "so3_log", "se3_exp", "se3_log", "interpolate_motion", "residual_jacobian",
-           "orthonormalize"]
+           "orthonormalize", "pose_distance"]
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -100,3 +100,12 @@ def orthonormalize(T: np.ndarray) -> np.ndarray:
     out = np.eye(4)
     out[:3, :3], out[:3, 3] = R, T[:3, 3]
     return out
+
+
+def pose_distance(T_a: np.ndarray, T_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Translation (metres) and rotation angle (degrees) of T_a^-1 T_b, for (4, 4) or (N, 4, 4) poses."""
+    from legosm.types import se3_inverse
+
+    E = se3_inverse(np.asarray(T_a, dtype=np.float64)) @ np.asarray(T_b, dtype=np.float64)
+    cos = np.clip((np.trace(E[..., :3, :3], axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    return np.linalg.norm(E[..., :3, 3], axis=-1), np.degrees(np.arccos(cos))

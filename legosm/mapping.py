@@ -13,7 +13,7 @@ from scipy.spatial import cKDTree
 
 from legosm.config import MappingConfig
 from legosm.frontend.odometry import degeneracy_projection, point_to_line, solve_projected
-from legosm.lie import residual_jacobian, se3_exp
+from legosm.lie import pose_distance, residual_jacobian, se3_exp
 from legosm.types import Keyframe, transform_points
 from legosm.voxel import voxel_downsample
 
@@ -135,9 +135,8 @@ class ScanToMapMatcher:
             done = True
             if np.degrees(np.linalg.norm(xi[3:])) < c.converge_rot_deg and np.linalg.norm(xi[:3]) < c.converge_trans_m:
                 break
-        dev = np.linalg.inv(T_guess) @ T
-        cos = np.clip((np.trace(dev[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
-        if np.linalg.norm(dev[:3, 3]) > c.max_correction_m or np.degrees(np.arccos(cos)) > c.max_correction_deg:
+        moved_m, turned_deg = pose_distance(T_guess, T)
+        if moved_m > c.max_correction_m or turned_deg > c.max_correction_deg:
             return MapMatchResult(np.array(T_guess, dtype=np.float64), ok=False, degenerate=degenerate,
                                   min_eigen=min_eig, iterations=it + 1, correspondences=n_corr)
         return MapMatchResult(T, ok=done, degenerate=degenerate, min_eigen=min_eig, iterations=it + 1,
@@ -149,12 +148,10 @@ def keyframe_due(T_last: np.ndarray | None, T_now: np.ndarray, cfg: MappingConfi
     ``keyframe_angle_deg`` when set) since the last keyframe."""
     if T_last is None:
         return True
-    if np.linalg.norm(T_now[:3, 3] - T_last[:3, 3]) >= cfg.keyframe_distance_m:
+    moved_m, turned_deg = pose_distance(T_last, T_now)
+    if moved_m >= cfg.keyframe_distance_m:
         return True
-    if cfg.keyframe_angle_deg is not None:
-        cos = (np.trace(T_last[:3, :3].T @ T_now[:3, :3]) - 1.0) / 2.0
-        return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) >= cfg.keyframe_angle_deg
-    return False
+    return cfg.keyframe_angle_deg is not None and bool(turned_deg >= cfg.keyframe_angle_deg)
 
 
 class LocalMap:

@@ -163,7 +163,7 @@ class LegoSM:
         degenerate_odom = False
         if self._odometry.has_reference:
             guess = motion_per_period(self._motion, self._motion_dt, dt)
-            res = self._odometry.register(sharp, cloud.ring[feats.sharp], flat, cloud.ring[feats.flat], guess)
+            res = self._odometry.register(sharp, flat, guess)
             T_prev_cur = res.T_prev_cur
             degenerate_odom = any(res.degenerate)
         else:

@@ -65,8 +65,9 @@ def write_slam_outputs(pipe, out: Path, extra_config: dict | None = None) -> Non
     write_tum(out / "odometry.tum", pipe.odometry())
     atomic_write_text(out / "loops.csv", _loops_csv(pipe))
     atomic_write_text(out / "scans.csv", _scans_csv(pipe))
-    timing = {"stages": {k: v for k, v in pipe.timing().items() if k != "scans_per_s"},
-              "scans_per_s": pipe.timing().get("scans_per_s", 0.0), "scans": len(pipe.estimates),
+    stages = pipe.timing()
+    timing = {"stages": {k: v for k, v in stages.items() if k != "scans_per_s"},
+              "scans_per_s": stages.get("scans_per_s", 0.0), "scans": len(pipe.estimates),
               "keyframes": len(pipe.keyframes), "loops": len(pipe.loops), "counters": dict(pipe.counters)}
     atomic_write_text(out / "timing.json", json.dumps(timing, indent=2) + "\n")
     doc = {"sensor": pipe.sensor.model_dump(mode="json"), "slam": pipe.config.model_dump(mode="json")}

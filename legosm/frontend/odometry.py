@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from legosm.config import OdometryConfig
-from legosm.lie import residual_jacobian, se3_exp
+from legosm.lie import pose_distance, residual_jacobian, se3_exp
 
 __all__ = ["OdometryResult", "ScanToScanOdometry", "point_to_line", "point_to_plane", "solve_projected",
            "degeneracy_projection"]
@@ -140,7 +140,7 @@ class ScanToScanOdometry:
         d2 = d2**2
         return d2, idx, ring
 
-    def _edge_corr(self, q: np.ndarray, p_ring: np.ndarray):
+    def _edge_corr(self, q: np.ndarray):
         """Indices (valid,) of query points and the line points a, b in the previous cloud."""
         xyz, _, _ = self._edge
         d2, idx, ring = self._knn(self._edge, q)
@@ -175,7 +175,7 @@ class ScanToScanOdometry:
 
     # ------------------------------------------------------------------ solve
 
-    def _step(self, T: np.ndarray, p: np.ndarray, ring: np.ndarray, kind: str, params: np.ndarray):
+    def _step(self, T: np.ndarray, p: np.ndarray, kind: str, params: np.ndarray):
         cfg = self.cfg
         P = None
         min_eig, degenerate, n_corr, it = np.nan, False, 0, 0
@@ -184,7 +184,7 @@ class ScanToScanOdometry:
             R, t = T[:3, :3], T[:3, 3]
             q = p @ R.T + t
             if it % cfg.correspondence_every == 0 or corr is None:
-                corr = self._edge_corr(q, ring) if kind == "edge" else self._plane_corr(q)
+                corr = self._edge_corr(q) if kind == "edge" else self._plane_corr(q)
                 P = None  # new correspondences, new conditioning: recompute the projection
             sel = corr[0]
             qs = q[sel]
@@ -223,7 +223,7 @@ class ScanToScanOdometry:
                 break
         return T, min_eig, degenerate, n_corr, it + 1
 
-    def register(self, sharp_xyz, sharp_ring, flat_xyz, flat_ring, T_guess: np.ndarray) -> OdometryResult:
+    def register(self, sharp_xyz, flat_xyz, T_guess: np.ndarray) -> OdometryResult:
         """T_prev_cur from the current sharp (edge) and flat (ground) features, metres, current frame."""
         T = np.array(T_guess, dtype=np.float64)
         if not self.has_reference or len(self._edge[0]) < self.cfg.min_prev_corners \
@@ -233,13 +233,12 @@ class ScanToScanOdometry:
         sharp = np.asarray(sharp_xyz, dtype=np.float64).reshape(-1, 3)
         e1 = (np.nan, False, 0, 0)
         if len(flat):
-            T, *e1 = self._step(T, flat, np.asarray(flat_ring), "plane", STEP1)
+            T, *e1 = self._step(T, flat, "plane", STEP1)
         e2 = (np.nan, False, 0, 0)
         if len(sharp):
-            T, *e2 = self._step(T, sharp, np.asarray(sharp_ring), "edge", STEP2)
-        dev = np.linalg.inv(T_guess) @ T
-        cos = np.clip((np.trace(dev[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
-        if np.linalg.norm(dev[:3, 3]) > self.cfg.max_step_m or np.degrees(np.arccos(cos)) > self.cfg.max_step_deg:
+            T, *e2 = self._step(T, sharp, "edge", STEP2)
+        moved_m, turned_deg = pose_distance(T_guess, T)
+        if moved_m > self.cfg.max_step_m or turned_deg > self.cfg.max_step_deg:
             # A jump no crawler makes between two sweeps: a diverged solve, keep the motion model.
             return OdometryResult(np.array(T_guess, dtype=np.float64), ok=False, degenerate=(bool(e1[1]), bool(e2[1])),
                                   min_eigen=(e1[0], e2[0]), iterations=(e1[3], e2[3]),

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from legosm.errors import TrajectoryError
+from legosm.lie import pose_distance
 from legosm.types import Trajectory
 
 __all__ = ["umeyama", "align_se3", "ate", "rpe", "ErrorStats", "AteStats", "path_length", "end_drift"]
@@ -93,9 +94,8 @@ def rpe(gt: Trajectory, est: Trajectory, delta: int = 1) -> tuple[ErrorStats, Er
 
     rel_gt = se3_inverse(P_gt[:-delta]) @ P_gt[delta:]
     rel_est = se3_inverse(P_est[:-delta]) @ P_est[delta:]
-    E = se3_inverse(rel_gt) @ rel_est
-    cos = np.clip((np.trace(E[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-    return ErrorStats.of(np.linalg.norm(E[:, :3, 3], axis=1)), ErrorStats.of(np.degrees(np.arccos(cos)))
+    trans_m, rot_deg = pose_distance(rel_gt, rel_est)
+    return ErrorStats.of(trans_m), ErrorStats.of(rot_deg)
 
 
 def path_length(traj: Trajectory) -> float:
@@ -109,8 +109,5 @@ def end_drift(gt: Trajectory, est: Trajectory) -> tuple[float, float]:
     Both trajectories are expressed relative to their own first pose, so no alignment is used.
     """
     P_gt, P_est = _pair(gt, est)
-    rel_gt = np.linalg.inv(P_gt[0]) @ P_gt[-1]
-    rel_est = np.linalg.inv(P_est[0]) @ P_est[-1]
-    E = np.linalg.inv(rel_gt) @ rel_est
-    cos = np.clip((np.trace(E[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
-    return float(np.linalg.norm(E[:3, 3])), float(np.degrees(np.arccos(cos)))
+    trans_m, rot_deg = pose_distance(np.linalg.inv(P_gt[0]) @ P_gt[-1], np.linalg.inv(P_est[0]) @ P_est[-1])
+    return float(trans_m), float(rot_deg)

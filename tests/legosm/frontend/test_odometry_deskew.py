@@ -51,7 +51,7 @@ def test_odometry_recovers_a_known_motion():
     fa, fb = frontend(a, np.eye(4)), frontend(b, np.eye(4))
     odo = ScanToScanOdometry(CFG.odometry)
     odo.set_reference(*fa[4:])
-    res = odo.register(*fb[:4], T_guess=np.eye(4))
+    res = odo.register(fb[0], fb[2], T_guess=np.eye(4))
     assert res.ok
     dt, dr = pose_error(res.T_prev_cur, M)
     assert dt < 0.01 and dr < 0.05, (dt, dr)
@@ -60,9 +60,9 @@ def test_odometry_recovers_a_known_motion():
 def test_odometry_without_reference_or_with_too_few_features_keeps_the_guess():
     odo = ScanToScanOdometry(CFG.odometry)
     guess = se3_exp(np.array([0.1, 0, 0, 0, 0, 0]))
-    assert not odo.register(np.zeros((5, 3)), np.zeros(5), np.zeros((5, 3)), np.zeros(5), guess).ok
+    assert not odo.register(np.zeros((5, 3)), np.zeros((5, 3)), guess).ok
     odo.set_reference(np.zeros((3, 3)), np.zeros(3), np.zeros((3, 3)), np.zeros(3))
-    res = odo.register(np.zeros((5, 3)), np.zeros(5), np.zeros((5, 3)), np.zeros(5), guess)
+    res = odo.register(np.zeros((5, 3)), np.zeros((5, 3)), guess)
     assert not res.ok and np.allclose(res.T_prev_cur, guess)
 
 
