@@ -89,11 +89,13 @@ class PoseGraph:
         self._n_keys += 1
         self._n_factors += 1
 
-    def add_loop(self, k_from: int, k_to: int, T_from_to: np.ndarray, variance: float) -> None:
+    def add_loop(self, k_from: int, k_to: int, T_from_to: np.ndarray, variance: float,
+                 robust: bool | None = None) -> None:
         """Queue a loop factor BetweenFactor(k_from, k_to, T_from_to) for the next :meth:`update`.
 
         T_from_to = T_world_from^-1 T_world_to (measured); ``variance`` (> 0) is used on all 6 axes
-        (LeGO-LOAM passes the ICP fitness, m^2), wrapped in Cauchy(cfg.cauchy_k) when cfg.loop_robust == 'cauchy'.
+        (LeGO-LOAM passes the ICP fitness, m^2), wrapped in Cauchy(cfg.cauchy_k) when ``robust`` is True
+        (None: when cfg.loop_robust == 'cauchy').
         """
         g = self._gtsam
         k_from, k_to = int(k_from), int(k_to)
@@ -107,7 +109,9 @@ class PoseGraph:
             raise ValueError(f"loop variance must be finite and > 0, got {variance!r}")
         T = _check_pose(T_from_to, "T_from_to")
         noise = g.noiseModel.Diagonal.Variances(np.full(6, variance))
-        if self.cfg.loop_robust == "cauchy":
+        if robust is None:
+            robust = self.cfg.loop_robust == "cauchy"
+        if robust:
             noise = g.noiseModel.Robust.Create(g.noiseModel.mEstimator.Cauchy.Create(self.cfg.cauchy_k), noise)
         self._new_factors.add(g.BetweenFactorPose3(g.symbol("x", k_from), g.symbol("x", k_to), g.Pose3(T), noise))
         self._n_factors += 1

@@ -191,8 +191,8 @@ def _slam_parser(sub):
     p.add_argument("--out", type=Path, required=True, metavar="OUT")
     p.add_argument("--config", type=Path, default=None, metavar="CFG.yaml",
                    help="YAML overrides of the SLAM config (any subset; unknown keys are errors)")
-    p.add_argument("--loop", choices=("none", "euclidean"), default=None,
-                   help="loop closure method (default: the config's, euclidean)")
+    p.add_argument("--loop", choices=("none", "euclidean", "segmatch", "both"), default=None,
+                   help="loop closure method (default: the config's, both = LeGO-LOAM-SM)")
     p.add_argument("--limit", type=int, default=None, metavar="N", help="process only the first N scans")
     p.add_argument("--force", action="store_true", help="replace an existing OUT folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -133,6 +133,12 @@ class MappingConfig(_Strict):
     keyframe_distance_m: float = Field(default=0.3, gt=0)
     keyframe_angle_deg: float | None = Field(default=None, gt=0)
     """Also start a keyframe after this much rotation (None: distance only, as LeGO-LOAM)."""
+    local_map: Literal["radius", "recent", "lego"] = "radius"
+    """Which keyframes make the local map: 'radius' = those within ``local_map_radius_m`` (newest per 1 m
+    voxel), with or without loop closure, as LIO-SAM; 'recent' = the last ``local_map_keyframes``; 'lego' =
+    LeGO-LOAM's rule, 'recent' when loop closure is on and 'radius' otherwise. With 'lego' the two-lap loop
+    corridor (euclidean) lost 0.6 m in its first lap on a plain 23 m straight (15 m of map is too short
+    there) and ICP then measured 8 of 140 loops against that bent stretch (up to 1.1 m / 8.5 deg off)."""
     local_map_radius_m: float = Field(default=50.0, gt=0)
     local_map_keyframes: int = Field(default=50, ge=1)
     """With loop closure on, the local map is the last N keyframes; off, those within the radius."""
@@ -185,7 +191,8 @@ class BackendConfig(_Strict):
 
 
 class EuclideanLoopConfig(_Strict):
-    """LeGO-LOAM's own loop closure: radius search over keyframes + ICP (ALGORITHM §4)."""
+    """LeGO-LOAM's own loop closure: radius search over keyframes + ICP (ALGORITHM §4). Its ICP settings are
+    the check every candidate passes, SegMatch's too (:func:`legosm.loops.icp.icp_verify`)."""
 
     search_radius_m: float = Field(default=7.0, gt=0)
     min_time_gap_s: float = Field(default=30.0, ge=0)
@@ -196,15 +203,98 @@ class EuclideanLoopConfig(_Strict):
     icp_max_iterations: int = Field(default=100, ge=1)
     max_fitness_m2: float = Field(default=0.3, gt=0)
     """PCL fitness: mean squared nearest-neighbour distance of the aligned source, m^2."""
+    refine_correspondence_m: tuple[float, ...] = (1.0, 0.3)
+    """Point-to-plane ICP stages after LeGO-LOAM's point-to-point ICP (max correspondence distance each, m);
+    () = LeGO-LOAM exactly. With 100 m correspondences point-to-point ICP stops early in a corridor: on the
+    two-lap loop corridor it left a 4 deg yaw drift at 2.2 deg."""
+    max_correction_m: float = Field(default=2.0, ge=0)
+    max_correction_per_m: float = Field(default=0.1, ge=0)
+    max_correction_deg: float = Field(default=10.0, ge=0)
+    max_correction_deg_per_m: float = Field(default=0.1, ge=0)
+    """Drift budget: a loop is rejected when it would move the query keyframe by more than
+    ``max_correction_m + max_correction_per_m * travel`` (m) or ``max_correction_deg + max_correction_deg_per_m
+    * travel`` (deg), travel = metres along the keyframes since the match. The loop corridor's 2-fold symmetry
+    let SegMatch + ICP accept two 180-deg flips 40 m away (fitness 0.03-0.04 m^2, as good as true loops)."""
+    max_seed_change_m: float = Field(default=1.0, ge=0)
+    max_seed_change_deg: float = Field(default=5.0, ge=0)
+    """A seeded (SegMatch) ICP that ends farther than this from its seed found another alignment: rejected."""
+
+
+class SegMatchConfig(_Strict):
+    """SegMatch place recognition (ALGORITHM §5, §8): segments of the recent non-ground local map, matched
+    against the segments of places seen long ago, verified geometrically and then by the same ICP check
+    as the Euclidean detector (seeded with the SegMatch transform)."""
+
+    points_leaf_m: float = Field(default=0.1, gt=0)
+    """Voxel of the non-ground keyframe clouds and of the local map (SegMatch HEAD: 0.10 m)."""
+    window_m: float = Field(default=30.0, gt=0)
+    """The local map is made of the keyframes of the last ``window_m`` metres of travel. SegMatch's map is a
+    50 m cylinder of recent points; a travel window keeps a revisit out of the source map even where the
+    whole world fits in the cylinder (the loop corridor ring is 40 x 25 m)."""
+    window_spacing_m: float = Field(default=0.9, ge=0)
+    """Keyframes of the window are taken at least this far apart (0: all of them)."""
+    radius_m: float = Field(default=50.0, gt=0)
+    """Horizontal crop of the local map around the newest keyframe (the SegMatch cylinder)."""
+    boundary_margin_m: float = Field(default=1.0, ge=0)
+    """Segments with a point beyond ``radius_m - boundary_margin_m`` are dropped (cut by the cylinder)."""
+    segmentation_interval_m: float = Field(default=2.0, ge=0)
+    """Segment the local map again after this much travel (0: at every detection attempt)."""
+    segmenter: Literal["euclidean", "smoothness"] = "smoothness"
+    """'smoothness' (default): the walls, roofs and fittings of a corridor all touch, so Euclidean clustering
+    leaves a median of 4 valid segments per local map on the loop corridor; the smoothness segmenter splits
+    them at creases into 23 (measured on the two-lap run)."""
+    tolerance_m: float = Field(default=0.2, gt=0)
+    min_points: int = Field(default=100, ge=3)
+    max_points: int = Field(default=15000, ge=3)
+    max_normal_angle_deg: float = Field(default=10.0, gt=0, le=90)
+    max_curvature: float = Field(default=0.1, gt=0)
+    duplicate_distance_m: float = Field(default=1.0, ge=0)
+    """A new segment whose centroid lies within this of a segment seen in the last ``min_time_between_s``
+    replaces it (the more complete view is kept). HEAD uses 2.5 m; that merges neighbouring steel arches
+    1.2 m apart."""
+    min_time_between_s: float = Field(default=60.0, ge=0)
+    """Target segments were last seen at least this long ago (SegMatch: 60 s)."""
+    min_target_segments: int = Field(default=20, ge=1)
+    knn: int = Field(default=25, ge=1)
+    """Candidates per source segment, nearest in standardised feature space."""
+    model: str | None = "default"
+    """Random-forest matcher: 'default' = the model shipped in the package, a path to an .npz from
+    ``legosm-bench train-segmatch``, or null for the descriptor-distance fallback."""
+    min_match_probability: float = Field(default=0.65, ge=0, le=1)
+    max_feature_distance: float = Field(default=1.5, gt=0)
+    """Fallback without a model: accept a candidate when its standardised feature distance is below this."""
+    consistency_m: float = Field(default=0.4, gt=0)
+    """Two matches are consistent when their source and target centroid distances differ by at most this."""
+    min_cluster_size: int = Field(default=6, ge=3)
+    """Smallest consistent set (maximum clique) that makes a loop candidate (HEAD: 6)."""
+    max_alignment_rmse_m: float = Field(default=0.5, gt=0)
+    """Centroid residual of the consistent set after the 4-DoF fit above which the candidate is dropped."""
+    max_candidates: int = Field(default=400, ge=10)
+    """At most this many candidate matches (the most probable) enter the consistency graph."""
+    robust: bool = True
+    """SegMatch loop factors use Cauchy(backend.cauchy_k) on top of variance = ICP fitness (ALGORITHM §8)."""
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.max_points < self.min_points:
+            raise ValueError("max_points must be >= min_points")
+        if self.boundary_margin_m >= self.radius_m:
+            raise ValueError("boundary_margin_m must be < radius_m")
+        return self
 
 
 class LoopConfig(_Strict):
-    """Loop closure: which candidate sources run, and how often."""
+    """Loop closure: which candidate sources run, and how often.
 
-    method: Literal["none", "euclidean"] = "euclidean"
+    ``method``: 'none'; 'euclidean' (LeGO-LOAM's radius search + ICP); 'segmatch' (SegMatch candidates +
+    the same ICP check); 'both' (LeGO-LOAM-SM: both sources, run independently).
+    """
+
+    method: Literal["none", "euclidean", "segmatch", "both"] = "both"
     interval_s: float = Field(default=1.0, ge=0)
     """Attempt a loop closure at most this often (scan time; LeGO-LOAM runs at 1 Hz)."""
     euclidean: EuclideanLoopConfig = EuclideanLoopConfig()
+    segmatch: SegMatchConfig = SegMatchConfig()
 
 
 class LegoSMConfig(_Strict):

@@ -63,12 +63,14 @@ class Estimate:
 class LegoSM:
     """LeGO-LOAM-SM. ``LegoSM(config, sensor).process(scan, stamp) -> Estimate``.
 
-    ``trajectory()`` gives the final per-scan poses after all loop corrections (each scan is
+    ``keyframe_points_leaf_m`` makes every keyframe keep its non-ground cloud (``Keyframe.points``) at that
+    voxel size even without SegMatch (training data). ``trajectory()`` gives the final per-scan poses after all loop corrections (each scan is
     attached to the latest keyframe at its time and moves with it); ``odometry()`` the
     front-end odometry alone. ``loops`` lists the accepted LoopClosures.
     """
 
-    def __init__(self, config: LegoSMConfig | None = None, sensor: SensorSpec | str = "vlp16"):
+    def __init__(self, config: LegoSMConfig | None = None, sensor: SensorSpec | str = "vlp16", *,
+                 keyframe_points_leaf_m: float | None = None):
         from legosm.backend import PoseGraph
         from legosm.loops import make_detectors
 
@@ -79,7 +81,12 @@ class LegoSM:
         self._odometry = ScanToScanOdometry(c.odometry)
         self._matcher = ScanToMapMatcher(c.mapping)
         self._detectors = make_detectors(c.loop)
-        self._local_map = LocalMap(c.mapping, recent=bool(self._detectors))
+        # Keyframes keep their non-ground cloud when a detector needs it (SegMatch) or when asked to.
+        leaves = [d.points_leaf_m for d in self._detectors if getattr(d, "points_leaf_m", None)]
+        leaves += [keyframe_points_leaf_m] if keyframe_points_leaf_m else []
+        self._points_leaf = min(leaves, default=None)
+        recent = c.mapping.local_map == "recent" or (c.mapping.local_map == "lego" and bool(self._detectors))
+        self._local_map = LocalMap(c.mapping, recent=recent)
         self._graph = PoseGraph(c.backend)
         self.keyframes: list[Keyframe] = []
         self.loops: list = []
@@ -98,7 +105,7 @@ class LegoSM:
         self._last_loop_stamp = -np.inf
         self._timing: dict[str, list[float]] = {s: [] for s in STAGES}
         self.counters = {"dropped_nonfinite": 0, "skipped_scans": 0, "time_from_azimuth": 0,
-                         "degenerate_odometry": 0, "degenerate_mapping": 0, "mapped": 0}
+                         "degenerate_odometry": 0, "degenerate_mapping": 0, "mapped": 0, "keyframes": 0}
 
     # ------------------------------------------------------------------ input
 
@@ -194,7 +201,7 @@ class LegoSM:
         # The first scan has no motion estimate to deskew it, so mapping (and keyframe 0) starts
         # with the second: a crawler moving 0.6 m/s smears the first sweep by 6 cm.
         if self._stamps and stamp - self._last_map_stamp >= c.mapping.interval_s - 1e-6:
-            self._map(est, stamp, idx, less_sharp, less_flat, outliers, tm)
+            self._map(est, stamp, idx, less_sharp, less_flat, outliers, tm, (image, ground, motion))
         T_ref = orthonormalize(self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom)
         self._ref_world.append(T_ref)
         est.T_world_lidar = T_ref @ self._T_ref_stamp
@@ -223,7 +230,13 @@ class LegoSM:
             return np.asarray(xyz, dtype=np.float64)
         return deskew_points(xyz, time_s, motion, self.sensor.period_s, self.config.deskew.reference)
 
-    def _map(self, est, stamp, idx, less_sharp, less_flat, outliers, tm) -> None:
+    def _nonground(self, image, ground, motion) -> np.ndarray:
+        """Every non-ground point of the range image, deskewed, voxelised at the detectors' leaf (float32)."""
+        keep = image.valid & ~ground
+        xyz = self._deskew(image.xyz[keep], image.time_s[keep], motion)
+        return voxel_downsample(xyz, self._points_leaf).astype(np.float32)
+
+    def _map(self, est, stamp, idx, less_sharp, less_flat, outliers, tm, raw) -> None:
         c = self.config
         t0 = time.perf_counter()
         guess = self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom
@@ -251,22 +264,28 @@ class LegoSM:
             self._graph.add_keyframe(k, T)
             self._graph.update()
             T = self._graph.pose(k)
+            points = self._nonground(*raw) if self._points_leaf else None
             self.keyframes.append(Keyframe(id=k, scan_index=idx, stamp=stamp, T_world_lidar=T,
-                                           corner=corner.astype(np.float32), surf=surf.astype(np.float32)))
+                                           corner=corner.astype(np.float32), surf=surf.astype(np.float32),
+                                           points=points))
             self._T_aft = T
             est.keyframe = k
+            self.counters["keyframes"] = k + 1
         tm["backend"] = time.perf_counter() - t0
 
         if est.keyframe is not None and self._detectors and stamp - self._last_loop_stamp >= c.loop.interval_s:
             t0 = time.perf_counter()
             self._last_loop_stamp = stamp
-            for det in self._detectors:
+            for det in self._detectors:  # independent sources: each may add its closure
+                t_det = time.perf_counter()
                 loop = det.detect(self.keyframes)
+                self.counters[f"{det.method}_ms"] = (self.counters.get(f"{det.method}_ms", 0.0)
+                                                     + 1e3 * (time.perf_counter() - t_det))
                 if loop is not None:
-                    self._graph.add_loop(loop.query, loop.match, loop.T_query_match, loop.fitness_m2)
+                    self._graph.add_loop(loop.query, loop.match, loop.T_query_match, loop.fitness_m2,
+                                         robust=getattr(det, "robust", None))
                     self.loops.append((idx, loop))
-                    est.loop = loop
-                    break
+                    est.loop = est.loop or loop
             if est.loop is not None:
                 self._graph.update()
                 self._correct_poses()
@@ -322,6 +341,12 @@ class LegoSM:
         for i, (k, rel) in enumerate(self._anchor):
             out[i] = rel if k < 0 else poses[k] @ rel
         return Trajectory(np.array(self._stamps), out)
+
+    def keyframe_time(self, k: int) -> float:
+        """Time (s) at which keyframe ``k``'s pose holds: its stamp plus the deskew reference offset."""
+        kf = self.keyframes[k]
+        ref = self.config.deskew.reference if self.config.deskew.enabled else 0.0
+        return kf.stamp + ref * self.sensor.period_s
 
     def odometry(self) -> Trajectory:
         """Front-end odometry T_odom_lidar of every processed scan."""

@@ -17,6 +17,7 @@ import numpy as np
 
 from legosm.config import LegoSMConfig
 from legosm.io.atomic import atomic_dir, atomic_write_text
+from legosm.io.loops import loops_csv_text
 from legosm.io.tum import write_tum
 from legosm.sensors import SensorSpec, sensor_preset
 from legosm.types import Trajectory
@@ -40,11 +41,12 @@ class SlamResult:
 
 
 def _loops_csv(pipe) -> str:
-    lines = ["query_scan,match_scan,method,score,fitness"]
+    rows = []
     for _, lc in pipe.loops:
-        q, m = pipe.keyframes[lc.query].scan_index, pipe.keyframes[lc.match].scan_index
-        lines.append(f"{q},{m},{lc.method},{lc.score:.6g},{lc.fitness_m2:.6g}")
-    return "\n".join(lines) + "\n"
+        q, m = pipe.keyframes[lc.query], pipe.keyframes[lc.match]
+        rows.append((q.scan_index, m.scan_index, lc.method, lc.score, lc.fitness_m2, pipe.keyframe_time(lc.query),
+                     pipe.keyframe_time(lc.match), lc.T_query_match))
+    return loops_csv_text(rows)
 
 
 def _scans_csv(pipe) -> str:

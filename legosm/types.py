@@ -257,3 +257,6 @@ class Keyframe:
     T_world_lidar: np.ndarray  # (4, 4) float64
     corner: np.ndarray  # (N, 3) float32 body frame
     surf: np.ndarray  # (M, 3) float32 body frame (surf + outlier points)
+    points: np.ndarray | None = None
+    """(K, 3) float32 body frame: every non-ground point of the scan (LeGO-LOAM's ground mask), deskewed and
+    voxelised; kept only when SegMatch runs (its local-map input)."""

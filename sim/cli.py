@@ -1,7 +1,8 @@
 """``legosm-bench``: the simulation bench's command line.
 
 Commands: ``simulate`` (scenario -> sequence folder [+ ROS bag]), ``worlds`` (list bundled
-worlds), ``worlds truth NAME`` (truth grid, object boxes, loop pairs). Every known error is
+worlds), ``worlds truth NAME`` (truth grid, object boxes, loop pairs), ``train-segmatch``
+(SegMatch's random forest from simulated truth). Every known error is
 printed as one line ``legosm-bench: error: ...`` and exits 1.
 """
 from __future__ import annotations
@@ -91,6 +92,58 @@ def _cmd_worlds_truth(args) -> int:
     return 0
 
 
+def _collect(job):
+    """One scenario's training pairs (runs in a worker process)."""
+    from legosm.config import LegoSMConfig, load_config
+    from sim.scenario import load_scenario
+    from sim.segmatch_training import collect_pairs
+    from sim.simulator import simulate
+
+    path, seed, work, config = job
+    scenario = load_scenario(path, {"seed": seed} if seed is not None else None)
+    seq = Path(work) / f"{scenario.name}-seed{scenario.seed}"
+    if not (seq / "sequence.yaml").is_file():
+        simulate(scenario, seq, overwrite=True, progress=False)
+    cfg = load_config(config) if config else LegoSMConfig()
+    return f"{scenario.name} (seed {scenario.seed})", collect_pairs(seq, cfg, seed=scenario.seed)
+
+
+def _cmd_train_segmatch(args) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from sim.segmatch_training import train_segmatch, write_model
+
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise LegosmError(f"output file exists: {out} (use --force to replace it)")
+    jobs = [(p, args.seed, args.work, args.config) for p in args.scenarios]
+    jobs += [(p, None, args.work, args.config) for p in args.held_out]
+    console = Console(stderr=True)
+    console.print(f"train-segmatch: simulating and segmenting {len(jobs)} scenario(s) in {args.work} "
+                  f"with {args.jobs} process(es) ...")
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        results = list(pool.map(_collect, jobs))
+    train = dict(results[:len(args.scenarios)])
+    test = dict(results[len(args.scenarios):])
+    model = train_segmatch(train, test, threshold=args.threshold, seed=args.seed)
+    model.meta["scenarios"] = {"train": [str(p) for p in args.scenarios], "held_out": [str(p) for p in args.held_out],
+                               "train_seed": args.seed}
+    write_model(model, out)
+    t = Table(title=f"SegMatch random forest -> {out} ({model.n_trees} trees, {len(model.feature)} nodes, "
+                    f"P >= {args.threshold})")
+    for col in ("set", "scenario", "pairs", "positives", "accepted", "precision", "recall"):
+        t.add_column(col)
+    for kind in ("train", "test"):
+        for name, r in model.meta[kind].items():
+            t.add_row(kind, name, str(r["pairs"]), str(r["positives"]), str(r["accepted"]),
+                      f"{r['precision']:.3f}", f"{r['recall']:.3f}")
+    Console().print(t)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from legosm import __version__
 
@@ -133,6 +186,26 @@ def build_parser() -> argparse.ArgumentParser:
     wt.add_argument("--loop-radius", type=float, default=3.0, help="loop pair radius, metres (default 3)")
     wt.add_argument("--loop-gap", type=float, default=30.0, help="loop pair minimum time gap, s (default 30)")
     wt.set_defaults(func=_cmd_worlds_truth)
+
+    tr = sub.add_parser("train-segmatch", help="train SegMatch's random-forest matcher from simulated truth",
+                        description="Simulate the training scenarios (world seed --seed) and the held-out ones (their "
+                                    "own seed), segment them under truth poses, build positive pairs (the same "
+                                    "segment seen >= 60 s apart) and negatives, fit a 25-tree random forest, report "
+                                    "precision/recall on the held-out scenarios and write the model (.npz, plus a "
+                                    ".json record). Example: legosm-bench train-segmatch --scenarios "
+                                    "scenarios/loop_corridor.yaml --held-out scenarios/parking_garage.yaml "
+                                    "--out runs/segmatch_rf.npz")
+    tr.add_argument("--scenarios", nargs="+", required=True, help="training scenario YAML files")
+    tr.add_argument("--held-out", nargs="*", default=[], help="held-out scenario YAML files (scored, not trained on)")
+    tr.add_argument("--out", required=True, help="model file to write (.npz)")
+    tr.add_argument("--seed", type=int, default=1, help="world/simulation seed of the training scenarios and the "
+                                                        "forest's seed (default 1; evaluation scenarios use seed 0)")
+    tr.add_argument("--work", default="runs/segmatch-train", help="folder for the simulated sequences (reused)")
+    tr.add_argument("--config", help="SLAM config overrides (YAML) for the front end and the segmenter")
+    tr.add_argument("--threshold", type=float, default=0.65, help="acceptance probability (default 0.65)")
+    tr.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
+    tr.add_argument("--force", action="store_true", help="replace an existing model file")
+    tr.set_defaults(func=_cmd_train_segmatch)
     return p
 
 

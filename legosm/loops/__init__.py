@@ -4,8 +4,9 @@ A detector looks at the keyframes so far and returns at most one :class:`LoopClo
 newest keyframe (the query) and an older one (the match). The pipeline adds it to the pose graph as
 ``BetweenFactor(query, match, T_query_match)`` and then corrects the keyframe poses.
 
-Detectors: :class:`~legosm.loops.euclidean.EuclideanLoopDetector` (LeGO-LOAM's radius search + ICP).
-SegMatch joins later through :func:`make_detectors`.
+Detectors: :class:`~legosm.loops.euclidean.EuclideanLoopDetector` (LeGO-LOAM's radius search + ICP) and
+:class:`~legosm.loops.segmatch.SegMatchLoopDetector` (segment place recognition + ICP seeded with its
+alignment); both pass the same check, :func:`legosm.loops.icp.icp_verify`.
 """
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ class LoopClosure:
     T_query_match: np.ndarray  # (4, 4) measured relative pose T_world_query^-1 T_world_match, after correction
     fitness_m2: float  # PCL-style fitness: mean squared NN distance of the aligned source, m^2
     score: float  # method-specific score (euclidean: candidate distance before ICP, m)
-    method: str  # 'euclidean' (later 'segmatch')
+    method: str  # 'euclidean' or 'segmatch'
 
 
 @runtime_checkable
@@ -46,18 +47,25 @@ class LoopDetector(Protocol):
 
 
 def make_detectors(cfg: LoopConfig) -> list[LoopDetector]:
-    """The detectors selected by ``cfg.method``: 'none' -> [], 'euclidean' -> [EuclideanLoopDetector].
+    """The detectors selected by ``cfg.method``: 'none' -> [], 'euclidean', 'segmatch', or 'both'
+    (LeGO-LOAM-SM: SegMatch and the Euclidean radius search as independent sources, ALGORITHM §8).
 
-    This is the seam for SegMatch: a later 'segmatch' method adds its detector here (SegMatch plus the
-    Euclidean radius search as an independent second source, ALGORITHM §8). The pipeline runs every
-    detector in list order and keeps the first closure found.
+    The pipeline runs every detector at each attempt and adds every closure found.
     """
     if cfg.method == "none":
         return []
-    if cfg.method == "euclidean":
-        return [EuclideanLoopDetector(cfg.euclidean)]
-    raise ValueError(f"unknown loop method {cfg.method!r}; valid: 'none', 'euclidean'")
+    out: list[LoopDetector] = []
+    if cfg.method in ("segmatch", "both"):
+        from legosm.loops.segmatch import SegMatchLoopDetector
+
+        out.append(SegMatchLoopDetector(cfg.segmatch, cfg.euclidean))
+    if cfg.method in ("euclidean", "both"):
+        out.append(EuclideanLoopDetector(cfg.euclidean))
+    if not out:
+        raise ValueError(f"unknown loop method {cfg.method!r}; valid: 'none', 'euclidean', 'segmatch', 'both'")
+    return out
 
 
 # At the bottom: euclidean.py imports LoopClosure from this (then partly initialised) package.
-from legosm.loops.euclidean import EuclideanLoopDetector, pcl_fitness  # noqa: E402
+from legosm.loops.euclidean import EuclideanLoopDetector  # noqa: E402
+from legosm.loops.icp import pcl_fitness  # noqa: E402

@@ -111,3 +111,18 @@ def end_drift(gt: Trajectory, est: Trajectory) -> tuple[float, float]:
     P_gt, P_est = _pair(gt, est)
     trans_m, rot_deg = pose_distance(np.linalg.inv(P_gt[0]) @ P_gt[-1], np.linalg.inv(P_est[0]) @ P_est[-1])
     return float(trans_m), float(rot_deg)
+
+
+def end_drift_components(gt: Trajectory, est: Trajectory) -> dict:
+    """The return-to-start error (paper Table 3) per axis: x, y, z (m) and roll, pitch, yaw (deg).
+
+    E = (gt_0^-1 gt_N)^-1 (est_0^-1 est_N), in the frame of the true last pose; angles are the ZYX
+    (yaw-pitch-roll) decomposition of E's rotation.
+    """
+    from scipy.spatial.transform import Rotation
+
+    P_gt, P_est = _pair(gt, est)
+    E = np.linalg.inv(np.linalg.inv(P_gt[0]) @ P_gt[-1]) @ (np.linalg.inv(P_est[0]) @ P_est[-1])
+    yaw, pitch, roll = Rotation.from_matrix(E[:3, :3]).as_euler("ZYX", degrees=True)
+    return {"x_m": float(E[0, 3]), "y_m": float(E[1, 3]), "z_m": float(E[2, 3]),
+            "roll_deg": float(roll), "pitch_deg": float(pitch), "yaw_deg": float(yaw)}

@@ -9,6 +9,7 @@ import pytest
 from legosm.cli import main
 from legosm.config import LegoSMConfig, load_config
 from legosm.errors import ConfigError
+from legosm.io.loops import read_loops_csv
 from legosm.io.sequence import SequenceWriter
 from legosm.io.tum import read_tum
 from legosm.lie import se3_exp
@@ -56,7 +57,7 @@ def test_slam_writes_every_output_and_tracks_the_motion(sequence, tmp_path, caps
     timing = json.loads((out / "timing.json").read_text())
     assert timing["scans"] == N and timing["scans_per_s"] > 0
     assert {"projection", "segmentation", "features", "odometry", "mapping", "total"} <= set(timing["stages"])
-    assert (out / "loops.csv").read_text().splitlines()[0] == "query_scan,match_scan,method,score,fitness"
+    assert len(read_loops_csv(out / "loops.csv")) == 0  # a straight line: no loop
     assert LegoSMConfig.model_validate(__import__("yaml").safe_load((out / "config.yaml").read_text())["slam"])
 
 

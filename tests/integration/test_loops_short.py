@@ -1,0 +1,55 @@
+"""LeGO-LOAM-SM loop closure on the CI-short loop corridor lap, scored against the simulator's truth.
+
+``scenarios/loop_corridor_lap.yaml``: one lap of the 40 x 25 m ring at 1.2 m/s and 15 m past the
+start (136 m, 117 s simulated), seeded. The same scans run with loop closure 'none', 'euclidean'
+(LeGO-LOAM) and 'both' (LeGO-LOAM-SM: SegMatch + the radius search, the default). Loops are scored
+with ``legosm.metrics.loops`` (true = constraint within 0.5 m / 2 deg of truth).
+"""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from legosm.config import LegoSMConfig
+from legosm.io.loops import read_loops_csv
+from legosm.io.sequence import SequenceReader
+from legosm.metrics.loops import score_loops
+from legosm.metrics.trajectory import ate
+from legosm.runner import run_slam
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def lap(tmp_path_factory):
+    from sim.scenario import load_scenario
+    from sim.simulator import simulate
+    from sim.truth import true_loop_pairs
+
+    out = tmp_path_factory.mktemp("lap")
+    simulate(load_scenario(ROOT / "scenarios" / "loop_corridor_lap.yaml"), out / "sequence", progress=False)
+    seq = SequenceReader(out / "sequence")
+    gt = seq.ground_truth
+    runs = {}
+    for method in ("none", "euclidean", "both"):
+        res = run_slam(seq, out / method, LegoSMConfig().with_overrides({"loop": {"method": method}}),
+                       progress=False)
+        loops = read_loops_csv(out / method / "loops.csv")
+        runs[method] = (ate(gt, res.trajectory), loops,
+                        score_loops(loops, gt, true_loop_pairs(gt.stamps, gt.positions_xyz).query_scans))
+    return runs
+
+
+def test_lego_loam_sm_closes_the_loop_without_false_loops(lap):
+    a, loops, score = lap["both"]
+    summary = (f"both: ATE {a.rmse:.3f} m, loops {score.accepted} (true {score.true}, false {score.false}), "
+               f"recall {score.recall:.2f}, methods {sorted(set(loops.method))}")
+    assert score.false == 0, summary
+    assert np.any(loops.method == "segmatch"), summary
+    assert score.true >= 1 and score.recall > 0, summary
+
+
+def test_lego_loam_sm_ate_is_lower_than_euclidean_and_none(lap):
+    ates = {m: lap[m][0].rmse for m in lap}
+    assert ates["both"] < ates["euclidean"] and ates["both"] < ates["none"], ates
+    assert lap["euclidean"][2].false == 0, "the shared ICP check keeps LeGO-LOAM's loops right too"
