@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "runs" / "bench-loops"
+DEFAULT = "loop_corridor_revisit,loop_corridor_lap_degraded,loop_corridor,parking_garage"
 
 
 def _sequence(name: str, seed: int) -> Path:
@@ -106,7 +107,7 @@ def _tables(rows: list[dict]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenarios", default="loop_corridor_lap,loop_corridor,simple_loop,parking_garage")
+    ap.add_argument("--scenarios", default=DEFAULT)
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--methods", default="none,euclidean,both")
     ap.add_argument("--jobs", type=int, default=2)

@@ -215,6 +215,11 @@ class EuclideanLoopConfig(_Strict):
     ``max_correction_m + max_correction_per_m * travel`` (m) or ``max_correction_deg + max_correction_deg_per_m
     * travel`` (deg), travel = metres along the keyframes since the match. The loop corridor's 2-fold symmetry
     let SegMatch + ICP accept two 180-deg flips 40 m away (fitness 0.03-0.04 m^2, as good as true loops)."""
+    min_observability: float = Field(default=0.045, ge=0)
+    """Reject a loop whose refined ICP leaves a translation direction weakly constrained: the smallest eigenvalue
+    of the point-to-plane translation information per correspondence (0..1/3) below this. Measured: the 7 false
+    loops (3.5-7.2 m off along the corridor) of loop_corridor_lap_degraded had 0.015-0.041; the true loops of the
+    same lap with a clean LiDAR 0.050-0.10 (0 = LeGO-LOAM, no such check)."""
     max_seed_change_m: float = Field(default=1.0, ge=0)
     max_seed_change_deg: float = Field(default=5.0, ge=0)
     """A seeded (SegMatch) ICP that ends farther than this from its seed found another alignment: rejected."""
@@ -260,7 +265,9 @@ class SegMatchConfig(_Strict):
     model: str | None = "default"
     """Random-forest matcher: 'default' = the model shipped in the package, a path to an .npz from
     ``legosm-bench train-segmatch``, or null for the descriptor-distance fallback."""
-    min_match_probability: float = Field(default=0.65, ge=0, le=1)
+    min_match_probability: float = Field(default=0.5, ge=0, le=1)
+    """Random-forest acceptance (SegMatch 2017: 0.65). The shipped forest keeps 80 % of the true pairs of the
+    held-out loop corridor at 0.5 (precision 0.06 among retrieval candidates) and 27 % at 0.65."""
     max_feature_distance: float = Field(default=1.5, gt=0)
     """Fallback without a model: accept a candidate when its standardised feature distance is below this."""
     consistency_m: float = Field(default=0.4, gt=0)

@@ -64,7 +64,9 @@ class LegoSM:
     """LeGO-LOAM-SM. ``LegoSM(config, sensor).process(scan, stamp) -> Estimate``.
 
     ``keyframe_points_leaf_m`` makes every keyframe keep its non-ground cloud (``Keyframe.points``) at that
-    voxel size even without SegMatch (training data). ``trajectory()`` gives the final per-scan poses after all loop corrections (each scan is
+    voxel size even without SegMatch (training data).
+
+    ``trajectory()`` gives the final per-scan poses after all loop corrections (each scan is
     attached to the latest keyframe at its time and moves with it); ``odometry()`` the
     front-end odometry alone. ``loops`` lists the accepted LoopClosures.
     """

@@ -105,7 +105,7 @@ def _collect(job):
     if not (seq / "sequence.yaml").is_file():
         simulate(scenario, seq, overwrite=True, progress=False)
     cfg = load_config(config) if config else LegoSMConfig()
-    return f"{scenario.name} (seed {scenario.seed})", collect_pairs(seq, cfg, seed=scenario.seed)
+    return f"{scenario.name} (seed {scenario.seed})", collect_pairs(seq, cfg, seed=scenario.seed, cache=True)
 
 
 def _cmd_train_segmatch(args) -> int:
@@ -128,7 +128,8 @@ def _cmd_train_segmatch(args) -> int:
         results = list(pool.map(_collect, jobs))
     train = dict(results[:len(args.scenarios)])
     test = dict(results[len(args.scenarios):])
-    model = train_segmatch(train, test, threshold=args.threshold, seed=args.seed)
+    model = train_segmatch(train, test, threshold=args.threshold, seed=args.seed, max_depth=args.max_depth,
+                           min_samples_leaf=args.min_samples_leaf)
     model.meta["scenarios"] = {"train": [str(p) for p in args.scenarios], "held_out": [str(p) for p in args.held_out],
                                "train_seed": args.seed}
     write_model(model, out)
@@ -202,7 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                         "forest's seed (default 1; evaluation scenarios use seed 0)")
     tr.add_argument("--work", default="runs/segmatch-train", help="folder for the simulated sequences (reused)")
     tr.add_argument("--config", help="SLAM config overrides (YAML) for the front end and the segmenter")
-    tr.add_argument("--threshold", type=float, default=0.65, help="acceptance probability (default 0.65)")
+    tr.add_argument("--threshold", type=float, default=0.5, help="acceptance probability scored (default 0.5)")
+    tr.add_argument("--max-depth", type=int, default=6, help="tree depth limit (default 6)")
+    tr.add_argument("--min-samples-leaf", type=int, default=50, help="pairs per leaf at least (default 50)")
     tr.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
     tr.add_argument("--force", action="store_true", help="replace an existing model file")
     tr.set_defaults(func=_cmd_train_segmatch)

@@ -79,22 +79,35 @@ def point_to_plane_icp(source: np.ndarray, target: np.ndarray, normals: np.ndarr
     Residual n_q . (T p - q) over nearest neighbours closer than ``max_correspondence_m``; the update is
     a left perturbation T <- exp(delta) T. Deterministic (numpy, scipy). None with < 6 correspondences.
     """
+    T, _ = point_to_plane_icp_info(source, target, normals, T_init, max_correspondence_m, iterations=iterations,
+                                   tree=tree, tol=tol)
+    return T
+
+
+def point_to_plane_icp_info(source, target, normals, T_init, max_correspondence_m, *, iterations=30, tree=None,
+                            tol=1e-7) -> tuple[np.ndarray | None, float]:
+    """:func:`point_to_plane_icp` plus the translation observability of the result: the smallest eigenvalue
+    of the translation block of J^T J divided by the number of correspondences, i.e. the mean squared
+    normal component along the least constrained direction (0 = free along it, 1/3 = isotropic)."""
     tree = tree if tree is not None else cKDTree(target)
     T = np.asarray(T_init, dtype=np.float64).copy()
+    obs = 0.0
     for _ in range(iterations):
         p = source @ T[:3, :3].T + T[:3, 3]
         d, j = tree.query(p, k=1, distance_upper_bound=max_correspondence_m)
         ok = np.isfinite(d)
         if ok.sum() < 6:
-            return None
+            return None, 0.0
         p, n = p[ok], normals[j[ok]]
         r = np.einsum("ij,ij->i", n, p - target[j[ok]])
         J = np.concatenate([n, np.cross(p, n)], axis=1)  # d r / d (rho, phi)
-        delta = np.linalg.lstsq(J.T @ J, -J.T @ r, rcond=None)[0]
+        H = J.T @ J
+        delta = np.linalg.lstsq(H, -J.T @ r, rcond=None)[0]
         T = orthonormalize(se3_exp(delta) @ T)
+        obs = float(np.linalg.eigvalsh(H[:3, :3])[0] / len(r))
         if np.linalg.norm(delta) < tol:
             break
-    return T
+    return T, obs
 
 
 def world_cloud(kf: Keyframe) -> np.ndarray:
@@ -130,13 +143,18 @@ def icp_verify(keyframes: Sequence[Keyframe], match: int, cfg: EuclideanLoopConf
     T_icp = np.array(result.transformation, dtype=np.float64)
     if result.fitness <= 0.0 or not np.all(np.isfinite(T_icp)):  # no correspondence at all
         return None
+    obs = float("nan")
     if cfg.refine_correspondence_m:
         tree = cKDTree(target)
         normals = _normals(target, tree)
         for dist in cfg.refine_correspondence_m:
-            T_icp = point_to_plane_icp(source, target, normals, T_icp, dist, tree=tree)
+            T_icp, obs = point_to_plane_icp_info(source, target, normals, T_icp, dist, tree=tree)
             if T_icp is None:
                 return None
+        if obs < cfg.min_observability:
+            _log.debug("loop %d -> %d rejected: translation observability %.4f < %.4f (degenerate, e.g. a plain "
+                       "corridor)", query.id, match, obs, cfg.min_observability)
+            return None
     fitness = pcl_fitness(transform_points(T_icp, source), target)
     if not fitness <= cfg.max_fitness_m2:
         _log.debug("loop %d -> %d rejected: fitness %.4f m^2 > %.4f", query.id, match, fitness, cfg.max_fitness_m2)
@@ -158,4 +176,6 @@ def icp_verify(keyframes: Sequence[Keyframe], match: int, cfg: EuclideanLoopConf
         if dm > cfg.max_seed_change_m or dd > cfg.max_seed_change_deg:
             _log.debug("loop %d -> %d rejected: ICP moved %.2f m %.1f deg from its seed", query.id, match, dm, dd)
             return None
+    _log.debug("loop %d -> %d accepted: fitness %.4f observability %.4f correction %.2f m %.2f deg", query.id,
+               match, fitness, obs, corr_m, corr_deg)
     return se3_inverse(T_corr) @ np.asarray(keyframes[match].T_world_lidar, dtype=np.float64), fitness

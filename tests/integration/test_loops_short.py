@@ -1,9 +1,13 @@
-"""LeGO-LOAM-SM loop closure on the CI-short loop corridor lap, scored against the simulator's truth.
+"""LeGO-LOAM-SM loop closure on the CI-short loop corridor revisit, scored against the simulator's truth.
 
-``scenarios/loop_corridor_lap.yaml``: one lap of the 40 x 25 m ring at 1.2 m/s and 15 m past the
-start (136 m, 117 s simulated), seeded. The same scans run with loop closure 'none', 'euclidean'
-(LeGO-LOAM) and 'both' (LeGO-LOAM-SM: SegMatch + the radius search, the default). Loops are scored
-with ``legosm.metrics.loops`` (true = constraint within 0.5 m / 2 deg of truth).
+``scenarios/loop_corridor_revisit.yaml``: one and a half laps of the 40 x 25 m ring at 1.2 m/s (181 m,
+185 s simulated), seeded, so the scans are the same every run. They run with loop closure 'none',
+'euclidean' (LeGO-LOAM's candidates) and 'both' (LeGO-LOAM-SM: SegMatch + the radius search, the
+default). Loops are scored with ``legosm.metrics.loops`` (true = constraint within 0.5 m / 2 deg of truth).
+
+Measured when written (2026-12-15): ATE none 0.074 m, euclidean 0.075 m, both 0.072 m; both accepted
+62 loops (51 euclidean, 11 segmatch), 0 false, recall 6/7 revisit windows. The margins are small: one
+lap of drift is small here, and the 50 m local map of every mode already re-uses the first pass.
 """
 from pathlib import Path
 
@@ -26,8 +30,8 @@ def lap(tmp_path_factory):
     from sim.simulator import simulate
     from sim.truth import true_loop_pairs
 
-    out = tmp_path_factory.mktemp("lap")
-    simulate(load_scenario(ROOT / "scenarios" / "loop_corridor_lap.yaml"), out / "sequence", progress=False)
+    out = tmp_path_factory.mktemp("revisit")
+    simulate(load_scenario(ROOT / "scenarios" / "loop_corridor_revisit.yaml"), out / "sequence", progress=False)
     seq = SequenceReader(out / "sequence")
     gt = seq.ground_truth
     runs = {}
