@@ -8,7 +8,7 @@ Every scenario x seed is simulated once into ``runs/bench-loops/<scenario>-seed<
 Prints, per run: trajectory length and deviation (paper Table 1), ATE max/min/mean/std/RMSE and RPE
 over one scan (Table 2), return-to-start error x/y/z and roll/pitch/yaw (Table 3), loops accepted /
 true / false and recall against the truth loop pairs (< 3 m, > 30 s), and SegMatch's time per
-keyframe. Writes ``runs/bench-loops/results.json``.
+keyframe. Merges the rows into ``runs/bench-loops/results.json``.
 """
 from __future__ import annotations
 
@@ -117,7 +117,12 @@ def main() -> None:
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:  # simulate first, one process per sequence
         list(pool.map(_sequence, *zip(*[(n, s) for n in names for s in seeds])))
         rows = list(pool.map(run_one, [(n, s, m) for n in names for s in seeds for m in args.methods.split(",")]))
-    (OUT / "results.json").write_text(json.dumps(rows, indent=1) + "\n")
+    # results.json keeps every (scenario, seed, method) measured so far; this run's rows replace older ones.
+    path = OUT / "results.json"
+    old = json.loads(path.read_text()) if path.is_file() else []
+    key = {(r["scenario"], r["seed"], r["method"]) for r in rows}
+    merged = [r for r in old if (r["scenario"], r["seed"], r["method"]) not in key] + rows
+    path.write_text(json.dumps(merged, indent=1) + "\n")
     _tables(rows)
 
 
