@@ -28,16 +28,11 @@ DEFAULT = "loop_corridor_revisit,loop_corridor_lap_degraded,loop_corridor,parkin
 
 
 def _sequence(name: str, seed: int) -> Path:
-    from legosm.io.sequence import is_sequence
+    from sim.scenario import load_scenario
+    from sim.simulator import simulate_once
 
-    seq = OUT / f"{name}-seed{seed}" / "sequence"
-    if not is_sequence(seq):
-        from sim.scenario import load_scenario
-        from sim.simulator import simulate
-
-        simulate(load_scenario(ROOT / "scenarios" / f"{name}.yaml", {"seed": seed}), seq, overwrite=True,
-                 progress=False)
-    return seq
+    return simulate_once(load_scenario(ROOT / "scenarios" / f"{name}.yaml", {"seed": seed}),
+                         OUT / f"{name}-seed{seed}" / "sequence")
 
 
 def run_one(job) -> dict:
@@ -63,7 +58,7 @@ def run_one(job) -> dict:
     loops = read_loops_csv(out / "loops.csv")
     score = score_loops(loops, gt, pairs.query_scans)
     timing = res.timing
-    n_kf = max(int(res.counters.get("keyframes", 0)), 1)
+    n_kf = max(int(json.loads((out / "timing.json").read_text())["keyframes"]), 1)
     loop_ms = timing.get("loop", {})
     row = {"scenario": name, "seed": seed, "method": method,
            "length_est_m": est.path_length(), "length_gt_m": gt.path_length(),

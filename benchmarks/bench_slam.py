@@ -20,7 +20,7 @@ from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
 from legosm.config import LegoSMConfig  # noqa: E402
-from legosm.io.sequence import SequenceReader, is_sequence  # noqa: E402
+from legosm.io.sequence import SequenceReader  # noqa: E402
 from legosm.metrics.trajectory import ate, end_drift, rpe  # noqa: E402
 from legosm.pipeline import STAGES  # noqa: E402
 from legosm.runner import run_slam  # noqa: E402
@@ -31,13 +31,11 @@ DEFAULT = "loop_corridor_short,mine_roadway_short,parking_garage_short,narrow_co
 
 
 def sequence_for(name: str, out: Path) -> SequenceReader:
-    seq = out / name / "sequence"
-    if not is_sequence(seq):
-        from sim.scenario import load_scenario
-        from sim.simulator import simulate
+    from sim.scenario import load_scenario
+    from sim.simulator import simulate_once
 
-        simulate(load_scenario(ROOT / "scenarios" / f"{name}.yaml"), seq, overwrite=True, progress=True)
-    return SequenceReader(seq)
+    return SequenceReader(simulate_once(load_scenario(ROOT / "scenarios" / f"{name}.yaml"), out / name / "sequence",
+                                        progress=True))
 
 
 def kiss_icp(seq: SequenceReader) -> tuple[Trajectory, float]:

@@ -107,7 +107,7 @@ class LegoSM:
         self._last_loop_stamp = -np.inf
         self._timing: dict[str, list[float]] = {s: [] for s in STAGES}
         self.counters = {"dropped_nonfinite": 0, "skipped_scans": 0, "time_from_azimuth": 0,
-                         "degenerate_odometry": 0, "degenerate_mapping": 0, "mapped": 0, "keyframes": 0}
+                         "degenerate_odometry": 0, "degenerate_mapping": 0, "mapped": 0}
 
     # ------------------------------------------------------------------ input
 
@@ -272,7 +272,6 @@ class LegoSM:
                                            points=points))
             self._T_aft = T
             est.keyframe = k
-            self.counters["keyframes"] = k + 1
         tm["backend"] = time.perf_counter() - t0
 
         if est.keyframe is not None and self._detectors and stamp - self._last_loop_stamp >= c.loop.interval_s:

@@ -97,13 +97,11 @@ def _collect(job):
     from legosm.config import LegoSMConfig, load_config
     from sim.scenario import load_scenario
     from sim.segmatch_training import collect_pairs
-    from sim.simulator import simulate
+    from sim.simulator import simulate_once
 
     path, seed, work, config = job
     scenario = load_scenario(path, {"seed": seed} if seed is not None else None)
-    seq = Path(work) / f"{scenario.name}-seed{scenario.seed}"
-    if not (seq / "sequence.yaml").is_file():
-        simulate(scenario, seq, overwrite=True, progress=False)
+    seq = simulate_once(scenario, Path(work) / f"{scenario.name}-seed{scenario.seed}")
     cfg = load_config(config) if config else LegoSMConfig()
     return f"{scenario.name} (seed {scenario.seed})", collect_pairs(seq, cfg, seed=scenario.seed, cache=True)
 

@@ -165,6 +165,16 @@ class Simulation:
         return n, self.data.time - t0
 
 
+def simulate_once(scenario, out: Path | str, *, progress: bool = False) -> Path:
+    """``out`` as a sequence folder: simulated from ``scenario`` unless one is already there (reused as is)."""
+    from legosm.io.sequence import is_sequence
+
+    out = Path(out)
+    if not is_sequence(out):
+        simulate(scenario, out, overwrite=True, progress=progress)
+    return out
+
+
 def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: float | None = None,
              distortion: bool | None = None, rosbag: Path | str | None = None, rosbag_version: int = 2,
              overwrite: bool = False, progress: bool = True) -> SimSummary:

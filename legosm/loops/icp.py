@@ -73,22 +73,15 @@ def _normals(xyz: np.ndarray, tree: cKDTree, k: int = 10) -> np.ndarray:
 
 def point_to_plane_icp(source: np.ndarray, target: np.ndarray, normals: np.ndarray, T_init: np.ndarray,
                        max_correspondence_m: float, *, iterations: int = 30, tree: cKDTree | None = None,
-                       tol: float = 1e-7) -> np.ndarray | None:
+                       tol: float = 1e-7) -> tuple[np.ndarray | None, float]:
     """Gauss-Newton point-to-plane ICP of ``source`` onto ``target`` (with unit ``normals``), from ``T_init``.
 
     Residual n_q . (T p - q) over nearest neighbours closer than ``max_correspondence_m``; the update is
-    a left perturbation T <- exp(delta) T. Deterministic (numpy, scipy). None with < 6 correspondences.
+    a left perturbation T <- exp(delta) T. Deterministic (numpy, scipy). Returns (T, observability): the
+    translation observability is the smallest eigenvalue of the translation block of J^T J divided by the
+    number of correspondences, i.e. the mean squared normal component along the least constrained direction
+    (0 = free along it, 1/3 = isotropic). (None, 0) with < 6 correspondences.
     """
-    T, _ = point_to_plane_icp_info(source, target, normals, T_init, max_correspondence_m, iterations=iterations,
-                                   tree=tree, tol=tol)
-    return T
-
-
-def point_to_plane_icp_info(source, target, normals, T_init, max_correspondence_m, *, iterations=30, tree=None,
-                            tol=1e-7) -> tuple[np.ndarray | None, float]:
-    """:func:`point_to_plane_icp` plus the translation observability of the result: the smallest eigenvalue
-    of the translation block of J^T J divided by the number of correspondences, i.e. the mean squared
-    normal component along the least constrained direction (0 = free along it, 1/3 = isotropic)."""
     tree = tree if tree is not None else cKDTree(target)
     T = np.asarray(T_init, dtype=np.float64).copy()
     obs = 0.0
@@ -148,7 +141,7 @@ def icp_verify(keyframes: Sequence[Keyframe], match: int, cfg: EuclideanLoopConf
         tree = cKDTree(target)
         normals = _normals(target, tree)
         for dist in cfg.refine_correspondence_m:
-            T_icp, obs = point_to_plane_icp_info(source, target, normals, T_icp, dist, tree=tree)
+            T_icp, obs = point_to_plane_icp(source, target, normals, T_icp, dist, tree=tree)
             if T_icp is None:
                 return None
         if obs < cfg.min_observability:

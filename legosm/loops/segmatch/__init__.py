@@ -97,7 +97,7 @@ class SegMatchLoopDetector:
         if len(batch) < cfg.min_cluster_size or len(target) < cfg.min_target_segments:
             return None
         t0 = time.perf_counter()
-        si, ti, score = match_segments(batch.features, self.map.features[target], cfg, self.model)
+        si, ti, _ = match_segments(batch.features, self.map.features[target], cfg, self.model)
         self.last["candidates"] = len(si)
         tgt_world = self.map.world_centroids(keyframes, target)
         t1 = time.perf_counter()

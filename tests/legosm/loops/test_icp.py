@@ -2,7 +2,7 @@
 import numpy as np
 
 from legosm.lie import pose_distance, se3_exp
-from legosm.loops.icp import _normals, point_to_plane_icp, point_to_plane_icp_info
+from legosm.loops.icp import _normals, point_to_plane_icp
 from scipy.spatial import cKDTree
 
 
@@ -31,7 +31,7 @@ def test_point_to_plane_recovers_a_transform_in_a_featured_corridor():
     normals = _normals(target, tree)
     T = np.eye(4)
     for dist in (1.0, 0.3):
-        T, obs = point_to_plane_icp_info(source, target, normals, T, dist, tree=tree)
+        T, obs = point_to_plane_icp(source, target, normals, T, dist, tree=tree)
     dm, dd = pose_distance(T, T_true)
     assert dm < 1e-3 and dd < 0.01
     assert obs > 0.02
@@ -41,6 +41,6 @@ def test_a_plain_corridor_is_unobservable_along_its_axis():
     target = _corridor(with_features=False)
     tree = cKDTree(target)
     normals = _normals(target, tree)
-    T, obs = point_to_plane_icp_info(target[::3] + [0.5, 0, 0], target, normals, np.eye(4), 1.0, tree=tree)
+    T, obs = point_to_plane_icp(target[::3] + [0.5, 0, 0], target, normals, np.eye(4), 1.0, tree=tree)
     assert obs < 1e-3  # nothing pins x: the default gate (0.045) rejects such a loop
-    assert point_to_plane_icp(target[:5], target, normals, np.eye(4), 1e-6) is None  # < 6 correspondences
+    assert point_to_plane_icp(target[:5], target, normals, np.eye(4), 1e-6)[0] is None  # < 6 correspondences
