@@ -1,4 +1,4 @@
-"""The ``legosm`` command line: ``legosm info``, ``legosm convert``, ``legosm slam`` (eval, map follow).
+"""The ``legosm`` command line: ``legosm info``, ``legosm convert``, ``legosm slam``, ``legosm map`` (eval follows).
 
 Each subcommand is one function decorated with :func:`_command` that adds its parser and
 returns the handler; handlers import what they need lazily so ``legosm --help`` is fast.
@@ -185,8 +185,9 @@ def _convert(args) -> int:
 @_command
 def _slam_parser(sub):
     p = sub.add_parser("slam", help="run LeGO-LOAM(-SM) SLAM on a sequence folder, KITTI folder or ROS bag",
-                       description="Writes OUT/trajectory.tum, odometry.tum, loops.csv, scans.csv, timing.json "
-                                   "and config.yaml. Example: legosm slam runs/demo/sequence --out runs/demo/slam")
+                       description="Writes OUT/trajectory.tum, odometry.tum, loops.csv, scans.csv, timing.json, "
+                                   "config.yaml and the map products (map.pcd, octomap.bt, grid.yaml/.pgm, "
+                                   "map_keyframes.npz). Example: legosm slam runs/demo/sequence --out runs/demo/slam")
     p.add_argument("source", type=Path, metavar="SOURCE")
     p.add_argument("--out", type=Path, required=True, metavar="OUT")
     p.add_argument("--config", type=Path, default=None, metavar="CFG.yaml",
@@ -194,10 +195,37 @@ def _slam_parser(sub):
     p.add_argument("--loop", choices=("none", "euclidean", "segmatch", "both"), default=None,
                    help="loop closure method (default: the config's, both = LeGO-LOAM-SM)")
     p.add_argument("--limit", type=int, default=None, metavar="N", help="process only the first N scans")
+    p.add_argument("--initial-pose", default=None, metavar="POSE",
+                   help="T_world_lidar of the first scan, anchoring every output in the world frame: 'gt' (the "
+                        "source's first ground-truth pose) or 'x y z qx qy qz qw' (default: identity)")
+    p.add_argument("--no-maps", action="store_true", help="skip the map products (maps.enabled: false)")
     p.add_argument("--force", action="store_true", help="replace an existing OUT folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_source_options(p)
     p.set_defaults(handler=_slam)
+
+
+def _initial_pose(text: str | None, src):
+    """4x4 from ``--initial-pose``: None, 'gt' or 7 numbers (TUM order)."""
+    import numpy as np
+
+    from legosm.types import matrix_from_quat_wxyz, se3
+
+    if text is None:
+        return None
+    if text.strip().lower() == "gt":
+        gt = getattr(src, "ground_truth", None)
+        if gt is None or len(gt) == 0:
+            raise LegosmError("--initial-pose gt: the source has no ground truth")
+        return np.asarray(gt.poses[0], dtype=np.float64)
+    try:
+        v = [float(x) for x in text.replace(",", " ").split()]
+    except ValueError:
+        v = []
+    if len(v) != 7 or not np.all(np.isfinite(v)) or np.linalg.norm(v[3:]) < 1e-9:
+        raise LegosmError(f"--initial-pose {text!r}: expected 'gt' or 7 finite numbers 'x y z qx qy qz qw'")
+    q = np.array([v[6], v[3], v[4], v[5]]) / np.linalg.norm(v[3:])
+    return se3(matrix_from_quat_wxyz(q), v[:3])
 
 
 def _slam(args) -> int:
@@ -225,17 +253,89 @@ def _slam_run(args) -> int:
     cfg = load_config(args.config) if args.config else LegoSMConfig()
     if args.loop:
         cfg = cfg.with_overrides({"loop": {"method": args.loop}}, source="--loop")
+    if args.no_maps:
+        cfg = cfg.with_overrides({"maps": {"enabled": False}}, source="--no-maps")
     if args.out.exists() and not args.force:
         raise LegosmError(f"output folder exists: {args.out} (use --force to replace it)")
     kind, src = _open_source(args.source, args, nonfinite="keep")
     try:
+        T0 = _initial_pose(args.initial_pose, src)
         res = run_slam(src, args.out, cfg, sensor=_sensor(args), progress=not args.quiet, overwrite=args.force,
-                       limit=args.limit, extra_config={"source": {"path": str(args.source), "kind": kind}})
+                       limit=args.limit, initial_pose=T0,
+                       extra_config={"source": {"path": str(args.source), "kind": kind}})
     finally:
         _close(src)
     t = res.timing
     print(f"wrote {args.out}: {len(res.trajectory)} poses, {len(res.loops)} loops, "
           f"path {res.trajectory.path_length():.2f} m, {t.get('scans_per_s', 0.0):.1f} scans/s")
+    return 0
+
+
+# ------------------------------------------------------------------ map
+
+@_command
+def _map_parser(sub):
+    p = sub.add_parser("map", help="rebuild the map products of a finished `legosm slam` run with other parameters",
+                       description="Reads OUT/map_keyframes.npz and OUT/config.yaml, rewrites OUT/map.pcd, "
+                                   "octomap.bt, grid.yaml/.pgm (each atomically) without rerunning SLAM. Example: "
+                                   "legosm map runs/demo-slam --config maps.yaml")
+    p.add_argument("out", type=Path, metavar="OUT")
+    p.add_argument("--config", type=Path, default=None, metavar="CFG.yaml",
+                   help="YAML overrides on top of the run's config (e.g. maps: {octomap: {resolution_m: 0.1}, "
+                        "grid: {resolution_m: 0.1}})")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_map)
+
+
+def _map(args) -> int:
+    import json
+
+    import yaml
+
+    from legosm.config import LegoSMConfig
+    from legosm.errors import ConfigError, FormatError
+    from legosm.io.atomic import atomic_write_text
+    from legosm.maps import MapKeyframes, write_map_products
+    from legosm.runner import build_maps
+
+    out = args.out
+    if not out.is_dir():
+        raise LegosmError(f"{out}: no such run folder")
+    cfg_path = out / "config.yaml"
+    try:
+        doc = yaml.safe_load(cfg_path.read_text()) or {}
+    except OSError as e:
+        raise FormatError(f"{cfg_path}: cannot read the run's config: {e.strerror or e}") from None
+    except yaml.YAMLError as e:
+        raise FormatError(f"{cfg_path}: not valid YAML: {e}") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("slam"), dict):
+        raise FormatError(f"{cfg_path}: field 'slam' missing: not a legosm run folder")
+    cfg = LegoSMConfig().with_overrides(doc["slam"], source=str(cfg_path))
+    if args.config:
+        try:
+            over = yaml.safe_load(args.config.read_text()) or {}
+        except OSError as e:
+            raise ConfigError(f"{args.config}: cannot read config: {e.strerror or e}") from None
+        except yaml.YAMLError as e:
+            raise ConfigError(f"{args.config}: not valid YAML: {e}") from None
+        cfg = cfg.with_overrides(over, source=str(args.config))
+    cfg = cfg.with_overrides({"maps": {"enabled": True}}, source="legosm map")
+    kf = MapKeyframes.load(out / "map_keyframes.npz")
+    products = build_maps(kf, cfg.maps, progress=not args.quiet)
+    sizes = write_map_products(products, out)
+    doc["slam"] = cfg.model_dump(mode="json")
+    atomic_write_text(cfg_path, yaml.safe_dump(doc, sort_keys=False))
+    timing_path = out / "timing.json"
+    if timing_path.is_file():
+        try:
+            timing = json.loads(timing_path.read_text())
+        except ValueError:
+            timing = {}
+        timing["maps"] = {**products.summary(), "bytes": sizes}
+        atomic_write_text(timing_path, json.dumps(timing, indent=2) + "\n")
+    g = products.grid
+    print(f"wrote {out}: map.pcd {sizes['map.pcd']} B, octomap.bt {sizes['octomap.bt']} B, grid {g.shape[1]} x "
+          f"{g.shape[0]} cells at {g.resolution:g} m, {sum(products.timing_s.values()):.1f} s")
     return 0
 
 

@@ -20,6 +20,7 @@ from legosm.errors import ConfigError
 __all__ = [
     "ProjectionConfig", "GroundConfig", "SegmentationConfig", "FeatureConfig", "DeskewConfig",
     "OdometryConfig", "MappingConfig", "BackendConfig", "EuclideanLoopConfig", "LoopConfig",
+    "GroundPlaneConfig", "OutlierConfig", "OctoMapConfig", "GridConfig", "MapsConfig",
     "LegoSMConfig", "load_config",
 ]
 
@@ -76,7 +77,12 @@ class FeatureConfig(_Strict):
     less_flat_leaf_m: float = Field(default=0.2, gt=0)
     occlusion_m: float = Field(default=0.3, gt=0)
     occlusion_max_column_gap: int = Field(default=10, ge=1)
-    parallel_ratio: float = Field(default=0.02, gt=0)
+    parallel_ratio: float = Field(default=0.008, gt=0)
+    """A point whose range differs from both ring neighbours' by more than this share of its range lies on a
+    surface nearly parallel to the beam and is never a feature. LeGO-LOAM: 0.02 (about 80 deg incidence at the
+    VLP-16's 0.2 deg columns); 0.008 (about 66 deg). On grazing walls the range curvature alone exceeds the edge
+    threshold, and those fake edges move with the sensor, pulling every estimate towards zero motion: in the
+    1.8 m narrow corridor (with no degeneracy projection) ATE 1.19 m at 0.02 -> 0.041 m at 0.008."""
 
     @model_validator(mode="after")
     def _check(self):
@@ -114,7 +120,12 @@ class OdometryConfig(_Strict):
     min_correspondences: int = Field(default=10, ge=3)
     converge_rot_deg: float = Field(default=0.1, gt=0)
     converge_trans_m: float = Field(default=0.001, gt=0)
-    degeneracy_eigen: float = Field(default=10.0, ge=0)
+    degeneracy_eigen: float = Field(default=0.0, ge=0)
+    """Zhang et al.'s degeneracy projection drops update directions whose eigenvalue is below this (LeGO-LOAM
+    10). Off by default: in corridors the along-axis direction is weak but informative (obstacles, doors, end
+    walls) and projecting it out lets the distance travelled drift freely. Measured with parallel_ratio 0.008
+    (odometry / mapping thresholds): narrow corridor short ATE 0.041 m at 0 / 0, 0.228 m at 1 / 5, 1.19 m at
+    10 / 100; the step gates below catch a diverging solve instead."""
     min_prev_corners: int = Field(default=10, ge=0)
     min_prev_surfs: int = Field(default=100, ge=0)
     max_step_m: float = Field(default=0.3, gt=0)
@@ -160,7 +171,8 @@ class MappingConfig(_Strict):
     max_iterations: int = Field(default=10, ge=1)
     converge_rot_deg: float = Field(default=0.05, gt=0)
     converge_trans_m: float = Field(default=0.0005, gt=0)
-    degeneracy_eigen: float = Field(default=100.0, ge=0)
+    degeneracy_eigen: float = Field(default=0.0, ge=0)
+    """LeGO-LOAM 100; off by default (see OdometryConfig.degeneracy_eigen for the measurements)."""
     max_correction_m: float = Field(default=1.0, gt=0)
     max_correction_deg: float = Field(default=10.0, gt=0)
     """A refinement that moves the guess further than this is rejected (guess kept)."""
@@ -304,6 +316,81 @@ class LoopConfig(_Strict):
     segmatch: SegMatchConfig = SegMatchConfig()
 
 
+class GroundPlaneConfig(_Strict):
+    """Ground-plane fitting (GPF, Zermas et al. 2017) on the global map, piecewise along the route (seed paper §5)."""
+
+    distance_m: float = Field(default=0.12, gt=0)
+    """Th_dist: a point within this distance of its segment's plane is ground (the paper's 0.12 m)."""
+    seed_height_m: float = Field(default=0.4, gt=0)
+    """Th_seeds: seeds are the points less than this above the mean of the lowest points (LPR)."""
+    lpr_points: int = Field(default=20, ge=1)
+    """N_LPR: how many of the lowest points make the LPR."""
+    iterations: int = Field(default=3, ge=1)
+    max_tilt_deg: float = Field(default=30.0, gt=0, le=90)
+    """A fitted plane tilted more than this is not a floor (the piece borrows its neighbour's)."""
+    segment_m: float = Field(default=2.0, gt=0)
+    """Route length covered by one plane: points belong to the nearest map keyframe; keyframes are grouped in
+    pieces of this much travel, so a sloped or stepped roadway gets one plane per piece."""
+
+
+class OutlierConfig(_Strict):
+    """Statistical outlier removal (open3d's SOR) of the non-ground map, as the seed paper §5.1 (k 15, eps 0.2)."""
+
+    enabled: bool = True
+    neighbours: int = Field(default=15, ge=1)
+    std_ratio: float = Field(default=0.2, gt=0)
+    """A point goes when its mean distance to its k neighbours exceeds the global mean + std_ratio * std."""
+
+
+class OctoMapConfig(_Strict):
+    """The 3-D OctoMap (pyoctomap): map keyframes inserted as rays from their sensor origins."""
+
+    resolution_m: float = Field(default=0.05, gt=0)
+    clearing: bool = True
+    """Free-space clearing: rays mark the voxels they cross free (ground rays too, short of the floor by up to
+    ``ground_ray_margin_m``), so a pedestrian seen once is erased by later rays. False: endpoints only."""
+    ground_ray_margin_m: float = Field(default=0.25, gt=0)
+    prob_hit: float = Field(default=0.7, gt=0.5, lt=1)
+    prob_miss: float = Field(default=0.4, gt=0, lt=0.5)
+
+
+class GridConfig(_Strict):
+    """The 2-D occupancy grid projected from the OctoMap (ROS map_server format, truth-grid origin convention)."""
+
+    resolution_m: float = Field(default=0.05, gt=0)
+    """Must equal the OctoMap resolution (voxel columns become cells one to one)."""
+    band_m: tuple[float, float] = (0.1, 1.0)
+    """Height band above the local fitted floor whose voxels make a cell occupied or free: 0.1 m clears the
+    floor's noise, 1.0 m is the crawler with its LiDAR (0.78 m) plus a 0.22 m margin."""
+
+
+class MapsConfig(_Strict):
+    """Map products (ARCHITECTURE §5): map.pcd, octomap.bt, grid.yaml/pgm, from map keyframes under final poses."""
+
+    enabled: bool = True
+    keyframe_spacing_m: float = Field(default=1.0, ge=0)
+    """A keyframe becomes a map keyframe (keeps its full deskewed cloud) this far from the previous one."""
+    keyframe_leaf_m: float = Field(default=0.05, gt=0)
+    """Voxel (centroid) size of a map keyframe's cloud, lidar frame."""
+    max_range_m: float = Field(default=25.0, gt=0)
+    """Map keyframe clouds drop points farther than this from the sensor (ray cost grows with range)."""
+    pcd_leaf_m: float = Field(default=0.05, gt=0)
+    """map.pcd voxel size (one centroid per voxel, world frame)."""
+    ground: GroundPlaneConfig = GroundPlaneConfig()
+    outliers: OutlierConfig = OutlierConfig()
+    octomap: OctoMapConfig = OctoMapConfig()
+    grid: GridConfig = GridConfig()
+
+    @model_validator(mode="after")
+    def _check(self):
+        lo, hi = self.grid.band_m
+        if not 0 <= lo < hi:
+            raise ValueError(f"maps.grid.band_m must satisfy 0 <= low < high, got {self.grid.band_m}")
+        if abs(self.grid.resolution_m - self.octomap.resolution_m) > 1e-9:
+            raise ValueError("maps.grid.resolution_m must equal maps.octomap.resolution_m")
+        return self
+
+
 class LegoSMConfig(_Strict):
     """The whole pipeline. ``LegoSMConfig.from_yaml(p)`` / ``.with_overrides(dict)``."""
 
@@ -316,6 +403,7 @@ class LegoSMConfig(_Strict):
     mapping: MappingConfig = MappingConfig()
     backend: BackendConfig = BackendConfig()
     loop: LoopConfig = LoopConfig()
+    maps: MapsConfig = MapsConfig()
 
     def with_overrides(self, overrides: dict | None, source: str = "config") -> "LegoSMConfig":
         """A new config with ``overrides`` (a nested dict, any subset) merged in."""

@@ -15,6 +15,7 @@ __all__ = [
     "ScenarioError",
     "WorldError",
     "SimulationError",
+    "MapError",
 ]
 
 
@@ -56,3 +57,7 @@ class SimulationError(LegosmError):
 
 # Alias in the spelling of the style guide.
 LegoSMError = LegosmError
+
+
+class MapError(LegosmError):
+    """Map products cannot be built (no ground, no keyframes, a grid too large)."""

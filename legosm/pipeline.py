@@ -21,7 +21,7 @@ from legosm.frontend.ground import ground_rows_for, mark_ground
 from legosm.frontend.odometry import ScanToScanOdometry
 from legosm.frontend.projection import project
 from legosm.frontend.segmentation import segment
-from legosm.lie import orthonormalize
+from legosm.lie import orthonormalize, pose_distance
 from legosm.mapping import LocalMap, ScanToMapMatcher, keyframe_due
 from legosm.sensors import SensorSpec, sensor_preset
 from legosm.types import SCAN_DTYPE, Keyframe, Trajectory, se3_inverse
@@ -66,17 +66,22 @@ class LegoSM:
     ``keyframe_points_leaf_m`` makes every keyframe keep its non-ground cloud (``Keyframe.points``) at that
     voxel size even without SegMatch (training data).
 
+    ``initial_pose`` (4x4 T_world_lidar of the first scan, default identity) anchors the outputs
+    (``trajectory()``, ``odometry()``, ``map_keyframes()``) in the world frame, e.g. a mine's survey
+    frame; internally (keyframes, ``Estimate`` poses, loops) the frame is the first scan's lidar frame.
+
     ``trajectory()`` gives the final per-scan poses after all loop corrections (each scan is
     attached to the latest keyframe at its time and moves with it); ``odometry()`` the
     front-end odometry alone. ``loops`` lists the accepted LoopClosures.
     """
 
     def __init__(self, config: LegoSMConfig | None = None, sensor: SensorSpec | str = "vlp16", *,
-                 keyframe_points_leaf_m: float | None = None):
+                 keyframe_points_leaf_m: float | None = None, initial_pose: np.ndarray | None = None):
         from legosm.backend import PoseGraph
         from legosm.loops import make_detectors
 
         self.config = config or LegoSMConfig()
+        self.T_world_slam = np.eye(4) if initial_pose is None else orthonormalize(np.asarray(initial_pose, float))
         self.sensor = sensor_preset(sensor) if isinstance(sensor, str) else sensor
         c = self.config
         self.ground_rows = ground_rows_for(self.sensor, c.ground)
@@ -104,6 +109,7 @@ class LegoSM:
         self._T_ref_stamp = np.eye(4)  # pose at the stamp in the frame at the deskew reference time
         self._ref_world: list[np.ndarray] = []  # T_world_lidar per scan at the deskew reference time
         self._last_map_stamp = -np.inf
+        self._last_map_kf: np.ndarray | None = None
         self._last_loop_stamp = -np.inf
         self._timing: dict[str, list[float]] = {s: [] for s in STAGES}
         self.counters = {"dropped_nonfinite": 0, "skipped_scans": 0, "time_from_azimuth": 0,
@@ -238,6 +244,27 @@ class LegoSM:
         xyz = self._deskew(image.xyz[keep], image.time_s[keep], motion)
         return voxel_downsample(xyz, self._points_leaf).astype(np.float32)
 
+    def _map_cloud(self, T, image, ground, motion) -> np.ndarray | None:
+        """The whole deskewed cloud of a map keyframe (``maps.keyframe_spacing_m`` from the last one), else None."""
+        mc = self.config.maps
+        if not mc.enabled:
+            return None
+        if self._last_map_kf is not None and pose_distance(self._last_map_kf, T)[0] < mc.keyframe_spacing_m:
+            return None
+        self._last_map_kf = T.copy()
+        keep = image.valid & (image.range_m <= mc.max_range_m)
+        xyz = self._deskew(image.xyz[keep], image.time_s[keep], motion)
+        return voxel_downsample(xyz, mc.keyframe_leaf_m).astype(np.float32)
+
+    def map_keyframes(self):
+        """The map keyframes under their current (loop-corrected) poses (:class:`legosm.maps.MapKeyframes`)."""
+        from legosm.maps.pointcloud import MapKeyframes
+
+        kfs = [kf for kf in self.keyframes if kf.map_points is not None]
+        return MapKeyframes.from_clouds([kf.scan_index for kf in kfs], [kf.stamp for kf in kfs],
+                                        [self.T_world_slam @ kf.T_world_lidar for kf in kfs],
+                                        [kf.map_points for kf in kfs])
+
     def _map(self, est, stamp, idx, less_sharp, less_flat, outliers, tm, raw) -> None:
         c = self.config
         t0 = time.perf_counter()
@@ -269,7 +296,7 @@ class LegoSM:
             points = self._nonground(*raw) if self._points_leaf else None
             self.keyframes.append(Keyframe(id=k, scan_index=idx, stamp=stamp, T_world_lidar=T,
                                            corner=corner.astype(np.float32), surf=surf.astype(np.float32),
-                                           points=points))
+                                           points=points, map_points=self._map_cloud(T, *raw)))
             self._T_aft = T
             est.keyframe = k
         tm["backend"] = time.perf_counter() - t0
@@ -341,7 +368,7 @@ class LegoSM:
         out = np.empty((len(self._anchor), 4, 4))
         for i, (k, rel) in enumerate(self._anchor):
             out[i] = rel if k < 0 else poses[k] @ rel
-        return Trajectory(np.array(self._stamps), out)
+        return Trajectory(np.array(self._stamps), self.T_world_slam @ out)
 
     def keyframe_time(self, k: int) -> float:
         """Time (s) at which keyframe ``k``'s pose holds: its stamp plus the deskew reference offset."""
@@ -351,7 +378,7 @@ class LegoSM:
 
     def odometry(self) -> Trajectory:
         """Front-end odometry T_odom_lidar of every processed scan."""
-        return Trajectory(np.array(self._stamps), np.array(self._odom).reshape(-1, 4, 4))
+        return Trajectory(np.array(self._stamps), self.T_world_slam @ np.array(self._odom).reshape(-1, 4, 4))
 
     def timing(self) -> dict:
         """Per stage median and p95 ms over the processed scans, and scans per second."""

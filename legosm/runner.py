@@ -3,7 +3,9 @@
 ``OUT/`` holds ``trajectory.tum`` (final T_world_lidar per scan, after loop closures),
 ``odometry.tum`` (front-end odometry), ``loops.csv`` (accepted loops, 0-based scan indices),
 ``scans.csv`` (per scan: mapped, keyframe, degeneracy, points), ``timing.json`` (per stage
-median / p95 ms, scans_per_s, counters) and ``config.yaml`` (the resolved config). The
+median / p95 ms, scans_per_s, counters, map-product seconds) and ``config.yaml`` (the resolved
+config); with ``maps.enabled`` also the map products (``map.pcd``, ``octomap.bt``,
+``grid.yaml``/``grid.pgm``) and their input ``map_keyframes.npz`` (:mod:`legosm.maps`). The
 folder is written under a temporary name and renamed when complete.
 """
 from __future__ import annotations
@@ -38,6 +40,8 @@ class SlamResult:
     timing: dict
     counters: dict
     sensor: SensorSpec
+    maps: object | None = None
+    """:class:`legosm.maps.MapProducts` when maps are enabled."""
 
 
 def _loops_csv(pipe) -> str:
@@ -58,9 +62,11 @@ def _scans_csv(pipe) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_slam_outputs(pipe, out: Path, extra_config: dict | None = None) -> None:
-    """Write the outputs of a finished :class:`~legosm.pipeline.LegoSM` into the folder ``out``."""
+def write_slam_outputs(pipe, out: Path, extra_config: dict | None = None, maps=None) -> None:
+    """Write the outputs of a finished :class:`~legosm.pipeline.LegoSM` (and its map products) into ``out``."""
     import yaml
+
+    from legosm.maps import write_map_products
 
     out = Path(out)
     write_tum(out / "trajectory.tum", pipe.trajectory())
@@ -71,6 +77,9 @@ def write_slam_outputs(pipe, out: Path, extra_config: dict | None = None) -> Non
     timing = {"stages": {k: v for k, v in stages.items() if k != "scans_per_s"},
               "scans_per_s": stages.get("scans_per_s", 0.0), "scans": len(pipe.estimates),
               "keyframes": len(pipe.keyframes), "loops": len(pipe.loops), "counters": dict(pipe.counters)}
+    if maps is not None:
+        pipe.map_keyframes().save(out / "map_keyframes.npz")
+        timing["maps"] = {**maps.summary(), "bytes": write_map_products(maps, out)}
     atomic_write_text(out / "timing.json", json.dumps(timing, indent=2) + "\n")
     doc = {"sensor": pipe.sensor.model_dump(mode="json"), "slam": pipe.config.model_dump(mode="json")}
     doc.update(extra_config or {})
@@ -79,10 +88,11 @@ def write_slam_outputs(pipe, out: Path, extra_config: dict | None = None) -> Non
 
 def run_slam(source, out=None, config: LegoSMConfig | None = None, *, sensor: SensorSpec | None = None,
              progress: bool = True, overwrite: bool = False, limit: int | None = None,
-             extra_config: dict | None = None) -> SlamResult:
+             extra_config: dict | None = None, initial_pose: np.ndarray | None = None) -> SlamResult:
     """Process every scan of ``source`` (a ScanSource) in order; write ``out`` when given.
 
-    The sensor is ``sensor``, else the source's own, else VLP-16 (with a warning).
+    The sensor is ``sensor``, else the source's own, else VLP-16 (with a warning). ``initial_pose``
+    (T_world_lidar of the first scan) anchors every output in the world frame (default: identity).
     """
     from legosm.pipeline import LegoSM
 
@@ -90,7 +100,7 @@ def run_slam(source, out=None, config: LegoSMConfig | None = None, *, sensor: Se
     if sensor is None:
         log.warning("source has no sensor description; assuming vlp16 (pass a preset to override)")
         sensor = sensor_preset("vlp16")
-    pipe = LegoSM(config, sensor)
+    pipe = LegoSM(config, sensor, initial_pose=initial_pose)
     n = len(source) if limit is None else min(limit, len(source))
     stamps = np.asarray(source.stamps)
     with _Progress(n, enabled=progress) as bar:
@@ -105,12 +115,29 @@ def run_slam(source, out=None, config: LegoSMConfig | None = None, *, sensor: Se
                     sensor.name, sensor.rotation)
     if c["skipped_scans"]:
         log.warning("%d empty scans skipped (poses extrapolated)", c["skipped_scans"])
+    maps = None
+    if pipe.config.maps.enabled:
+        maps = build_maps(pipe.map_keyframes(), pipe.config.maps, progress=progress)
     if out is not None:
         out = Path(out)
         with atomic_dir(out, overwrite=overwrite) as tmp:
-            write_slam_outputs(pipe, tmp, extra_config)
+            write_slam_outputs(pipe, tmp, extra_config, maps)
     return SlamResult(out=out, trajectory=pipe.trajectory(), odometry=pipe.odometry(), loops=list(pipe.loops),
-                      timing=pipe.timing(), counters=dict(c), sensor=sensor)
+                      timing=pipe.timing(), counters=dict(c), sensor=sensor, maps=maps)
+
+
+def build_maps(keyframes, cfg, progress: bool = True):
+    """:func:`legosm.maps.build_map_products` with a progress bar over the OctoMap insertion."""
+    from legosm.maps import build_map_products
+
+    if not progress:
+        return build_map_products(keyframes, cfg)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn("maps"), BarColumn(), MofNCompleteColumn(), TextColumn("keyframes into the OctoMap"),
+                  TimeElapsedColumn(), transient=True) as p:
+        task = p.add_task("maps", total=len(keyframes))
+        return build_map_products(keyframes, cfg, lambda k, n: p.update(task, completed=k))
 
 
 class _Progress:

@@ -1,0 +1,111 @@
+"""Build and write the map products of a SLAM run (ARCHITECTURE §5).
+
+``build_map_products(keyframes, cfg)``:
+
+1. ``map.pcd``: every map keyframe's cloud under its final pose, one centroid per
+   ``pcd_leaf_m`` voxel (world frame, ground and people included);
+2. GPF on those voxels, piecewise along the keyframe route: ground / non-ground;
+3. SOR (k, eps) on the non-ground voxels;
+4. OctoMap: keyframes inserted from their sensor origins (obstacle endpoints, clearing rays);
+5. the 2-D grid: occupied / free leaves in the height band above the local floor.
+
+Each stored point takes the label of its map voxel. ``write_map_products`` writes
+``map.pcd``, ``octomap.bt``, ``grid.yaml`` + ``grid.pgm`` (each atomically).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from legosm.config import MapsConfig
+from legosm.errors import MapError
+from legosm.io.mapserver import OccupancyGrid, write_map_server
+from legosm.io.pcd import write_pcd
+from legosm.maps.grid import FloorMap, floor_map, project_grid
+from legosm.maps.ground_plane import fit_ground
+from legosm.io.atomic import atomic_write_bytes
+from legosm.maps.octomap import (POINT_DROP, POINT_GROUND, POINT_OBSTACLE, build_octomap, octree_leaves,
+                                 serialise_bt)
+from legosm.maps.outliers import sor_inliers
+from legosm.maps.pointcloud import MapKeyframes, global_map
+
+__all__ = ["MapProducts", "build_map_products", "write_map_products", "MAP_FILES"]
+
+MAP_FILES = ("map.pcd", "octomap.bt", "grid.yaml", "grid.pgm")
+
+
+@dataclass
+class MapProducts:
+    """Everything the map stage made. ``map_xyz``: map.pcd voxels; ``ground`` / ``kept``: per voxel, GPF ground
+    and (non-ground) kept by SOR; ``obstacle_xyz``: the kept non-ground voxels (world, metres)."""
+
+    map_xyz: np.ndarray
+    ground: np.ndarray
+    kept: np.ndarray
+    tree: object
+    bt: bytes
+    floor: FloorMap
+    grid: OccupancyGrid
+    timing_s: dict = field(default_factory=dict)
+
+    @property
+    def obstacle_xyz(self) -> np.ndarray:
+        return self.map_xyz[self.kept]
+
+    def summary(self) -> dict:
+        return {"map_points": int(len(self.map_xyz)), "ground_points": int(self.ground.sum()),
+                "obstacle_points": int(self.kept.sum()),
+                "sor_removed": int((~self.ground & ~self.kept).sum()),
+                "octree_leaves": int(self.tree.getNumLeafNodes()), **self.grid.counts(),
+                "timing_s": {k: round(v, 3) for k, v in self.timing_s.items()}}
+
+
+def build_map_products(keyframes: MapKeyframes, cfg: MapsConfig = MapsConfig(), progress=None) -> MapProducts:
+    """The map products of ``keyframes`` (see the module docstring). ``progress(k, K)`` during the OctoMap."""
+    if len(keyframes) == 0 or len(keyframes.points) == 0:
+        raise MapError("no map keyframes with points: nothing to map")
+    tm: dict[str, float] = {}
+    t0 = time.perf_counter()
+    world = keyframes.world_points()
+    gm = global_map(world, cfg.pcd_leaf_m)
+    tm["pointcloud"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    gfit = fit_ground(gm.xyz, keyframes.origins, cfg.ground)
+    ground = gfit.ground
+    tm["ground"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    kept = ~ground
+    if cfg.outliers.enabled and kept.any():
+        idx = np.flatnonzero(kept)
+        kept[idx] = sor_inliers(gm.xyz[idx], cfg.outliers.neighbours, cfg.outliers.std_ratio)
+    tm["outliers"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    vox_label = np.full(len(gm.xyz), POINT_DROP, dtype=np.int8)
+    vox_label[ground] = POINT_GROUND
+    vox_label[kept] = POINT_OBSTACLE
+    tree = build_octomap(keyframes, vox_label[gm.point_voxel], cfg.octomap, progress)
+    bt = serialise_bt(tree)  # OctoMap makes the tree maximum-likelihood and prunes it: the grid reads that tree
+    tm["octomap"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    floor = floor_map(gm.xyz[ground], gm.xyz[kept], cfg.grid.resolution_m)
+    lo, hi = cfg.grid.band_m
+    leaves = octree_leaves(tree, (float(floor.z.min()) + lo, float(floor.z.max()) + hi))
+    grid = project_grid(leaves, floor, cfg.grid.band_m)
+    tm["grid"] = time.perf_counter() - t0
+    return MapProducts(gm.xyz, ground, kept, tree, bt, floor, grid, tm)
+
+
+def write_map_products(products: MapProducts, out: str | Path) -> dict[str, int]:
+    """Write map.pcd, octomap.bt, grid.yaml/.pgm into ``out``; returns their sizes in bytes."""
+    out = Path(out)
+    write_pcd(out / "map.pcd", products.map_xyz)
+    atomic_write_bytes(out / "octomap.bt", products.bt)
+    write_map_server(products.grid, out / "grid.yaml")
+    return {name: (out / name).stat().st_size for name in MAP_FILES}

@@ -1,0 +1,168 @@
+"""Score a run's map products against the world's truth (issue 6; used by the bench and the tests).
+
+Truth comes from the world geometry and the sequence's labels, never from the map:
+
+* the truth grid (:func:`sim.truth.truth_grid`) in the *same height band* as the built grid;
+* ``pedestrian_cells``: every cell a LiDAR return labelled with a dynamic object fell in,
+  placed with the true pose at the point's own time (so it is where the person really was);
+* ``obstacle_cells``: truth-occupied cells inside the footprint of the world's named static
+  obstacles (``info["obstacles"]``; all static objects when the world names none);
+* ``dimension_targets``: Table 4 rectangles: the narrow corridor's free space (a cavity) and
+  each named obstacle (solid), with their true sizes.
+
+:func:`score_maps` returns the flat ``metrics.json`` keys of ARCHITECTURE §6 plus a
+``dimensions`` dict; :func:`score_map_variants` rebuilds the products with SOR and free-space
+clearing switched on and off to show what each removes.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from legosm.io.mapserver import OCCUPIED, OccupancyGrid
+
+__all__ = ["MapTruth", "map_truth", "pedestrian_cells", "obstacle_cells", "dimension_targets", "score_maps",
+           "score_map_variants", "VARIANTS"]
+
+VARIANTS = {"sor+clearing": (True, True), "clearing only": (False, True), "sor only": (True, False),
+            "neither": (False, False)}
+
+
+class MapTruth:
+    """The truth a built map is scored against: grid, pedestrian mask, obstacle mask, dimension targets."""
+
+    def __init__(self, grid: OccupancyGrid, dynamic: np.ndarray, obstacle: np.ndarray, targets: list[dict]):
+        self.grid, self.dynamic, self.obstacle, self.targets = grid, dynamic, obstacle, targets
+
+
+def pedestrian_cells(sequence, grid: OccupancyGrid) -> np.ndarray:
+    """(H, W) bool in ``grid``: cells a return labelled with a dynamic object fell in (true pose at point time)."""
+    from legosm.types import interpolate_poses
+
+    seq = sequence
+    mask = np.zeros(grid.shape, dtype=bool)
+    gt = seq.ground_truth
+    if gt is None or not seq.has_labels:
+        return mask
+    dyn = np.array([oid for oid, o in (seq.objects or {}).items() if o["class"] == "dynamic"], dtype=np.int64)
+    if not len(dyn):
+        return mask
+    h, w = grid.shape
+    for i in range(len(seq)):
+        lab = seq.labels(i)
+        sel = np.isin(lab, dyn)
+        if not sel.any():
+            continue
+        scan = seq[i][sel]
+        T = interpolate_poses(gt.stamps, gt.poses, float(seq.stamps[i]) + scan["time"].astype(np.float64))
+        p = np.column_stack([scan["x"], scan["y"], scan["z"]]).astype(np.float64)
+        xy = (np.einsum("nij,nj->ni", T[:, :3, :3], p) + T[:, :3, 3])[:, :2]
+        ij = grid.world_to_cell(xy)
+        ok = (ij[:, 0] >= 0) & (ij[:, 0] < h) & (ij[:, 1] >= 0) & (ij[:, 1] < w)
+        mask[ij[ok, 0], ij[ok, 1]] = True
+    return mask
+
+
+def _in_rect(grid: OccupancyGrid, center, yaw, length, width, pad: float = 0.0) -> np.ndarray:
+    cx, cy = grid.cell_centers()
+    dx, dy = cx - center[0], cy - center[1]
+    c, s = np.cos(yaw), np.sin(yaw)
+    u, v = dx * c + dy * s, -dx * s + dy * c
+    return (np.abs(u) <= 0.5 * length + pad) & (np.abs(v) <= 0.5 * width + pad)
+
+
+def _obstacle_names(desc, boxes: dict) -> list[str]:
+    named = desc.info.get("obstacles") if isinstance(desc.info, dict) else None
+    if named:
+        return sorted(named)
+    return sorted(n for n, b in boxes.items() if b["class"] == "static")
+
+
+def obstacle_cells(grid: OccupancyGrid, boxes: dict, names: list[str]) -> np.ndarray:
+    """(H, W) bool: truth-occupied cells within half a cell of a named obstacle's footprint rectangle."""
+    mask = np.zeros(grid.shape, dtype=bool)
+    for n in names:
+        b = boxes[n]
+        mask |= _in_rect(grid, b["center"], b["yaw_rad"], *b["footprint_m"], pad=0.5 * grid.resolution)
+    return mask & (grid.data == OCCUPIED)
+
+
+def dimension_targets(desc, boxes: dict) -> list[dict]:
+    """Table 4 rectangles of a world: its corridor (``info`` free_x/y_range) and its named obstacles."""
+    info = desc.info if isinstance(desc.info, dict) else {}
+    out = []
+    if "free_x_range" in info and "free_y_range" in info:
+        (x0, x1), (y0, y1) = info["free_x_range"], info["free_y_range"]
+        out.append({"name": "corridor", "kind": "cavity", "center": [(x0 + x1) / 2, (y0 + y1) / 2], "yaw": 0.0,
+                    "length_m": x1 - x0, "width_m": y1 - y0, "top_m": None})
+    for n in sorted(info.get("obstacles") or {}):
+        b = boxes[n]
+        out.append({"name": n, "kind": "solid", "center": b["center"][:2], "yaw": b["yaw_rad"],
+                    "length_m": b["footprint_m"][0], "width_m": b["footprint_m"][1], "top_m": b["height_m"]})
+    return out
+
+
+def map_truth(sequence, band_m, resolution_m: float) -> MapTruth:
+    """Truth for a simulated ``sequence`` (a SequenceReader whose source names the world and seed)."""
+    from legosm.errors import WorldError
+    from sim.truth import object_boxes, truth_grid
+    from sim.world import compile_static, load_world
+
+    src = sequence.source or {}
+    if "world" not in src:
+        raise WorldError(f"{sequence.path}: sequence.yaml source has no world: cannot score its map against truth")
+    desc = load_world(src["world"], seed=int(src.get("seed", 0)))
+    world = compile_static(desc)
+    grid = truth_grid(world, resolution_m, tuple(band_m))
+    boxes = object_boxes(world)
+    return MapTruth(grid, pedestrian_cells(sequence, grid), obstacle_cells(grid, boxes, _obstacle_names(desc, boxes)),
+                    dimension_targets(desc, boxes))
+
+
+def score_maps(products, truth: MapTruth, band_m) -> dict:
+    """metrics.json map keys (grid_*, dynamic_ghost_cells, static_obstacle_recall) and ``dimensions``."""
+    from legosm.metrics.maps import dynamic_ghost_cells, rectangle_dimensions, score_grid, static_obstacle_recall
+
+    out = score_grid(products.grid, truth.grid)
+    out["dynamic_ghost_cells"] = dynamic_ghost_cells(products.grid, truth.grid, truth.dynamic)
+    out["static_obstacle_recall"] = static_obstacle_recall(products.grid, truth.grid, truth.obstacle)
+    pts = products.obstacle_xyz
+    hgt = products.floor.height_above(pts)
+    band = (hgt >= band_m[0]) & (hgt <= band_m[1])
+    dims = {}
+    for t in truth.targets:
+        est = rectangle_dimensions(pts[band, :2], t["center"], t["yaw"], t["length_m"], t["width_m"], kind=t["kind"],
+                                   heights=hgt[band], top_m=t["top_m"])
+        dims[t["name"]] = {"true_length_m": t["length_m"], "true_width_m": t["width_m"],
+                           "length_m": est["length_m"], "width_m": est["width_m"],
+                           "length_error_m": est["length_m"] - t["length_m"],
+                           "width_error_m": est["width_m"] - t["width_m"],
+                           "methods": {k: v["method"] for k, v in est["sides"].items()}}
+    out["dimensions"] = dims
+    return out
+
+
+def score_map_variants(keyframes, maps_cfg, truth: MapTruth, variants=None) -> dict:
+    """Rebuild and score the products per variant name of :data:`VARIANTS` (SOR, clearing on/off)."""
+    from legosm.maps import build_map_products
+
+    rows = {}
+    for name in variants or VARIANTS:
+        sor, clearing = VARIANTS[name]
+        cfg = maps_cfg.model_copy(update={"outliers": maps_cfg.outliers.model_copy(update={"enabled": sor}),
+                                          "octomap": maps_cfg.octomap.model_copy(update={"clearing": clearing})})
+        prod = build_map_products(keyframes, cfg)
+        s = score_maps(prod, truth, cfg.grid.band_m)
+        rows[name] = {k: s[k] for k in ("grid_iou", "grid_precision", "grid_recall", "grid_f1",
+                                        "dynamic_ghost_cells", "static_obstacle_recall")}
+    return rows
+
+
+def storage_bytes(out: str | Path) -> dict:
+    """Table 5: bytes of map.pcd, octomap.bt and grid.pgm + grid.yaml in a run folder."""
+    out = Path(out)
+    size = lambda n: (out / n).stat().st_size if (out / n).exists() else None  # noqa: E731
+    grid = [size("grid.pgm"), size("grid.yaml")]
+    return {"bytes_pcd": size("map.pcd"), "bytes_octomap": size("octomap.bt"),
+            "bytes_grid": None if None in grid else sum(grid)}
