@@ -5,10 +5,12 @@ Run: ``.venv/bin/python benchmarks/bench_maps.py [--scenarios narrow_corridor_sh
 
 Every scenario x seed is simulated once into ``runs/bench-maps/<scenario>-seed<k>/sequence``, then
 ``legosm slam`` runs on it with the scenario's loop method and the first true pose as the initial pose
-(the map is then in the world frame the truth grid uses). Prints per run: grid IoU / precision /
-recall / F1 against the truth grid of the same height band, ghost cells and static-obstacle recall
-(``--variants``: also with SOR and free-space clearing switched off), the Table 4 dimensions of the
-corridor and obstacles, the Table 5 storage, the ATE and the time the map products took. Merges the
+(the map is then in the world frame the truth grid uses). The map is scored after the trajectory's
+SE(3) alignment (as ATE; ``sim.map_scoring.score_run``), and also as built (anchored at the start:
+the "start" columns). Prints per run: grid IoU / precision / recall / F1 against the truth grid of
+the same height band, ghost cells and static-obstacle recall (``--variants``: also with SOR and
+free-space clearing switched off), the Table 4 dimensions of the corridor and obstacles, the Table 5
+storage, the ATE and the time the map products took. Merges the
 rows into ``runs/bench-maps/results.json``.
 """
 from __future__ import annotations
@@ -32,7 +34,8 @@ def run_one(job) -> dict:
     from legosm.io.sequence import SequenceReader
     from legosm.metrics.trajectory import ate
     from legosm.runner import run_slam
-    from sim.map_scoring import map_truth, score_map_variants, score_maps, storage_bytes
+    from legosm.maps import MapKeyframes
+    from sim.map_scoring import VARIANTS, score_run, storage_bytes
     from sim.scenario import load_scenario
     from sim.simulator import simulate_once
 
@@ -41,19 +44,16 @@ def run_one(job) -> dict:
     out = OUT / f"{name}-seed{seed}" / "slam"
     cfg = LegoSMConfig().with_overrides({"loop": {"method": scenario.slam.loop_method}})
     res = run_slam(seq, out, cfg, progress=False, overwrite=True, initial_pose=seq.ground_truth.poses[0])
-    truth = map_truth(seq, cfg.maps.grid.band_m, cfg.maps.grid.resolution_m)
-    s = score_maps(res.maps, truth, cfg.maps.grid.band_m)
+    kf = MapKeyframes.load(out / "map_keyframes.npz")
+    s = score_run(seq, kf, res.trajectory, cfg.maps, align="se3", variants=list(VARIANTS) if variants else None)
+    start = score_run(seq, kf, res.trajectory, cfg.maps, align="start")
     timing = json.loads((out / "timing.json").read_text())
     row = {"scenario": name, "seed": seed, "duration_s": float(seq.stamps[-1] - seq.stamps[0]),
            "ate_rmse_m": ate(seq.ground_truth, res.trajectory).rmse, **s, **storage_bytes(out),
+           "start_anchored": {k: start[k] for k in ("grid_iou", "grid_precision", "grid_recall", "grid_f1",
+                                                    "dynamic_ghost_cells", "static_obstacle_recall")},
            "maps_s": sum(res.maps.timing_s.values()), "maps_timing_s": res.maps.timing_s,
-           "octree_leaves": timing["maps"]["octree_leaves"]}
-    from legosm.maps import MapKeyframes
-
-    kf = MapKeyframes.load(out / "map_keyframes.npz")
-    row["map_keyframes"] = len(kf)
-    if variants:
-        row["variants"] = score_map_variants(kf, cfg.maps, truth)
+           "octree_leaves": timing["maps"]["octree_leaves"], "map_keyframes": len(kf)}
     return row
 
 
@@ -67,14 +67,17 @@ def _tables(rows: list[dict]) -> None:
 
     con = Console()
     t = Table(title="Grid vs truth (one-cell tolerance; IoU strict), dynamic filtering, storage, build time")
-    for c in ("scenario", "seed", "ATE m", "IoU", "P", "R", "F1", "ghosts", "static R", "pcd kB", "bt kB", "grid kB",
-              "pcd/grid", "maps s", "kf"):
+    for c in ("scenario", "seed", "ATE m", "IoU", "P", "R", "F1", "ghosts", "static R", "start IoU / static R / ghosts",
+              "pcd kB", "bt kB", "grid kB", "pcd/grid", "maps s", "kf"):
         t.add_column(c)
     for r in rows:
         ratio = r["bytes_pcd"] / r["bytes_grid"] if r.get("bytes_grid") else float("nan")
+        st = r["start_anchored"]
         t.add_row(r["scenario"], str(r["seed"]), _fmt(r["ate_rmse_m"]), _fmt(r["grid_iou"]), _fmt(r["grid_precision"]),
                   _fmt(r["grid_recall"]), _fmt(r["grid_f1"]), str(r["dynamic_ghost_cells"]),
-                  _fmt(r["static_obstacle_recall"]), _fmt(r["bytes_pcd"] / 1e3, 0), _fmt(r["bytes_octomap"] / 1e3, 1),
+                  _fmt(r["static_obstacle_recall"]),
+                  f"{_fmt(st['grid_iou'])} / {_fmt(st['static_obstacle_recall'])} / {st['dynamic_ghost_cells']}",
+                  _fmt(r["bytes_pcd"] / 1e3, 0), _fmt(r["bytes_octomap"] / 1e3, 1),
                   _fmt(r["bytes_grid"] / 1e3, 1), _fmt(ratio, 0), _fmt(r["maps_s"], 1), str(r["map_keyframes"]))
     con.print(t)
     d = Table(title="Table 4: dimensions from the built map (face line fits), metres")

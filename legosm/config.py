@@ -347,11 +347,17 @@ class OctoMapConfig(_Strict):
 
     resolution_m: float = Field(default=0.05, gt=0)
     clearing: bool = True
-    """Free-space clearing: rays mark the voxels they cross free (ground rays too, short of the floor by up to
-    ``ground_ray_margin_m``), so a pedestrian seen once is erased by later rays. False: endpoints only."""
-    ground_ray_margin_m: float = Field(default=0.25, gt=0)
-    prob_hit: float = Field(default=0.7, gt=0.5, lt=1)
+    """Free-space clearing: rays mark the voxels they cross free (floor rays too, their floor voxel included),
+    so a pedestrian is erased by later rays through where they stood. False: endpoints only."""
+    prob_hit: float = Field(default=0.55, gt=0.5, lt=1)
+    """OctoMap's default is 0.7 (log-odds +0.85 against a miss's -0.41: a voxel hit once needs 2.1 crossing rays
+    to be free again). 0.55 (+0.20) makes a hit weigh half a miss. Narrow corridor short with true poses, SOR on:
+    ghost cells 34 -> 2, IoU 0.76 -> 0.84, static-obstacle recall 1.00 -> 0.988 (its faces are crossed by grazing
+    rays); 0.6 with prob_miss 0.3 (the same ratio) measured the same."""
     prob_miss: float = Field(default=0.4, gt=0, lt=0.5)
+    clamping_min: float = Field(default=0.1192, gt=0, lt=0.5)
+    clamping_max: float = Field(default=0.971, gt=0.5, lt=1)
+    """OctoMap's clamping thresholds (its defaults): how much free / occupied evidence a voxel remembers."""
 
 
 class GridConfig(_Strict):
@@ -369,7 +375,9 @@ class MapsConfig(_Strict):
 
     enabled: bool = True
     keyframe_spacing_m: float = Field(default=1.0, ge=0)
-    """A keyframe becomes a map keyframe (keeps its full deskewed cloud) this far from the previous one."""
+    """A mapped scan becomes a map keyframe (keeps its whole deskewed cloud) this far from the previous one..."""
+    keyframe_interval_s: float = Field(default=2.0, gt=0)
+    """... or this long after it, so people walking past a stopped robot are seen again and cleared."""
     keyframe_leaf_m: float = Field(default=0.05, gt=0)
     """Voxel (centroid) size of a map keyframe's cloud, lidar frame."""
     max_range_m: float = Field(default=25.0, gt=0)

@@ -109,7 +109,8 @@ class LegoSM:
         self._T_ref_stamp = np.eye(4)  # pose at the stamp in the frame at the deskew reference time
         self._ref_world: list[np.ndarray] = []  # T_world_lidar per scan at the deskew reference time
         self._last_map_stamp = -np.inf
-        self._last_map_kf: np.ndarray | None = None
+        self._map_last: tuple[np.ndarray, float] | None = None  # (pose, stamp) of the last map cloud
+        self._map_clouds: list = []  # (scan index, stamp, (keyframe id, T_keyframe_cloud), cloud) per map keyframe
         self._last_loop_stamp = -np.inf
         self._timing: dict[str, list[float]] = {s: [] for s in STAGES}
         self.counters = {"dropped_nonfinite": 0, "skipped_scans": 0, "time_from_azimuth": 0,
@@ -212,6 +213,8 @@ class LegoSM:
             self._map(est, stamp, idx, less_sharp, less_flat, outliers, tm, (image, ground, motion))
         T_ref = orthonormalize(self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom)
         self._ref_world.append(T_ref)
+        if c.maps.enabled and est.mapped:
+            self._map_cloud(idx, stamp, T_ref, image, motion)
         est.T_world_lidar = T_ref @ self._T_ref_stamp
         return self._finish(est, tm, t_all)
 
@@ -244,26 +247,32 @@ class LegoSM:
         xyz = self._deskew(image.xyz[keep], image.time_s[keep], motion)
         return voxel_downsample(xyz, self._points_leaf).astype(np.float32)
 
-    def _map_cloud(self, T, image, ground, motion) -> np.ndarray | None:
-        """The whole deskewed cloud of a map keyframe (``maps.keyframe_spacing_m`` from the last one), else None."""
+    def _map_cloud(self, idx: int, stamp: float, T_ref: np.ndarray, image, motion) -> None:
+        """Keep the whole deskewed cloud of this scan for the map products when it is ``maps.keyframe_spacing_m``
+        or ``maps.keyframe_interval_s`` from the last one kept; anchored to the latest keyframe (loops move it)."""
         mc = self.config.maps
-        if not mc.enabled:
-            return None
-        if self._last_map_kf is not None and pose_distance(self._last_map_kf, T)[0] < mc.keyframe_spacing_m:
-            return None
-        self._last_map_kf = T.copy()
+        if self._map_last is not None:
+            T_last, t_last = self._map_last
+            if pose_distance(T_last, T_ref)[0] < mc.keyframe_spacing_m and stamp - t_last < mc.keyframe_interval_s:
+                return
+        self._map_last = (T_ref.copy(), stamp)
         keep = image.valid & (image.range_m <= mc.max_range_m)
         xyz = self._deskew(image.xyz[keep], image.time_s[keep], motion)
-        return voxel_downsample(xyz, mc.keyframe_leaf_m).astype(np.float32)
+        cloud = voxel_downsample(xyz, mc.keyframe_leaf_m).astype(np.float32)
+        if self.keyframes:
+            kf = self.keyframes[-1]
+            anchor = (kf.id, se3_inverse(kf.T_world_lidar) @ T_ref)
+        else:
+            anchor = (-1, T_ref.copy())
+        self._map_clouds.append((idx, stamp, anchor, cloud))
 
     def map_keyframes(self):
         """The map keyframes under their current (loop-corrected) poses (:class:`legosm.maps.MapKeyframes`)."""
         from legosm.maps.pointcloud import MapKeyframes
 
-        kfs = [kf for kf in self.keyframes if kf.map_points is not None]
-        return MapKeyframes.from_clouds([kf.scan_index for kf in kfs], [kf.stamp for kf in kfs],
-                                        [self.T_world_slam @ kf.T_world_lidar for kf in kfs],
-                                        [kf.map_points for kf in kfs])
+        poses = [rel if k < 0 else self.keyframes[k].T_world_lidar @ rel for _, _, (k, rel), _ in self._map_clouds]
+        return MapKeyframes.from_clouds([m[0] for m in self._map_clouds], [m[1] for m in self._map_clouds],
+                                        [self.T_world_slam @ T for T in poses], [m[3] for m in self._map_clouds])
 
     def _map(self, est, stamp, idx, less_sharp, less_flat, outliers, tm, raw) -> None:
         c = self.config
@@ -296,7 +305,7 @@ class LegoSM:
             points = self._nonground(*raw) if self._points_leaf else None
             self.keyframes.append(Keyframe(id=k, scan_index=idx, stamp=stamp, T_world_lidar=T,
                                            corner=corner.astype(np.float32), surf=surf.astype(np.float32),
-                                           points=points, map_points=self._map_cloud(T, *raw)))
+                                           points=points))
             self._T_aft = T
             est.keyframe = k
         tm["backend"] = time.perf_counter() - t0

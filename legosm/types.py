@@ -260,6 +260,4 @@ class Keyframe:
     points: np.ndarray | None = None
     """(K, 3) float32 body frame: every non-ground point of the scan (LeGO-LOAM's ground mask), deskewed and
     voxelised; kept only when SegMatch runs (its local-map input)."""
-    map_points: np.ndarray | None = None
-    """(L, 3) float32 body frame: the whole deskewed cloud (ground included) of a map keyframe
-    (``maps.keyframe_spacing_m`` apart), the input of the map products; None for the others."""
+

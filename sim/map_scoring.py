@@ -8,7 +8,11 @@ Truth comes from the world geometry and the sequence's labels, never from the ma
 * ``obstacle_cells``: truth-occupied cells inside the footprint of the world's named static
   obstacles (``info["obstacles"]``; all static objects when the world names none);
 * ``dimension_targets``: Table 4 rectangles: the narrow corridor's free space (a cavity) and
-  each named obstacle (solid), with their true sizes.
+  each named obstacle (solid), with their true sizes;
+* ``visible_cells``: truth-occupied cells in 2-D line of sight (through truth-free cells, within
+  the map range) of the true sensor position of some map keyframe: the obstacle surfaces the
+  sensor could see. Recall counts only these (a face against a wall, or behind an obstacle, was
+  never seen and is neither a hit nor a miss).
 
 :func:`score_maps` returns the flat ``metrics.json`` keys of ARCHITECTURE §6 plus a
 ``dimensions`` dict; :func:`score_map_variants` rebuilds the products with SOR and free-space
@@ -20,10 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
+import math
+
+from numba import njit
+
 from legosm.io.mapserver import OCCUPIED, OccupancyGrid
 
-__all__ = ["MapTruth", "map_truth", "pedestrian_cells", "obstacle_cells", "dimension_targets", "score_maps",
-           "score_map_variants", "VARIANTS"]
+__all__ = ["MapTruth", "map_truth", "pedestrian_cells", "obstacle_cells", "dimension_targets", "visible_cells",
+           "score_maps", "score_map_variants", "score_run", "aligned_keyframes", "storage_bytes", "VARIANTS"]
 
 VARIANTS = {"sor+clearing": (True, True), "clearing only": (False, True), "sor only": (True, False),
             "neither": (False, False)}
@@ -32,8 +40,41 @@ VARIANTS = {"sor+clearing": (True, True), "clearing only": (False, True), "sor o
 class MapTruth:
     """The truth a built map is scored against: grid, pedestrian mask, obstacle mask, dimension targets."""
 
-    def __init__(self, grid: OccupancyGrid, dynamic: np.ndarray, obstacle: np.ndarray, targets: list[dict]):
-        self.grid, self.dynamic, self.obstacle, self.targets = grid, dynamic, obstacle, targets
+    def __init__(self, grid: OccupancyGrid, dynamic: np.ndarray, obstacle: np.ndarray, targets: list[dict],
+                 visible: np.ndarray | None = None):
+        self.grid, self.dynamic, self.obstacle, self.targets, self.visible = grid, dynamic, obstacle, targets, visible
+
+
+@njit(cache=True, nogil=True)
+def _sight(occ, origins_ij, max_cells, n_dirs, out):  # pragma: no cover - compiled
+    h, w = occ.shape
+    for k in range(origins_ij.shape[0]):
+        oi, oj = origins_ij[k, 0], origins_ij[k, 1]
+        for a in range(n_dirs):
+            th = 2.0 * math.pi * a / n_dirs
+            di, dj = math.sin(th) * 0.5, math.cos(th) * 0.5
+            fi, fj = oi + 0.5, oj + 0.5
+            for _ in range(2 * max_cells):
+                fi += di
+                fj += dj
+                i, j = int(math.floor(fi)), int(math.floor(fj))
+                if i < 0 or i >= h or j < 0 or j >= w:
+                    break
+                if occ[i, j]:
+                    out[i, j] = True
+                    break
+
+
+def visible_cells(grid: OccupancyGrid, sensor_xy: np.ndarray, max_range_m: float, n_dirs: int = 4096) -> np.ndarray:
+    """(H, W) bool: truth-occupied cells first hit by a 2-D ray (``n_dirs`` per position, half-cell steps) from
+    any of the world positions ``sensor_xy`` (N, 2) within ``max_range_m``."""
+    occ = grid.data == OCCUPIED
+    out = np.zeros(grid.shape, dtype=bool)
+    ij = grid.world_to_cell(np.asarray(sensor_xy, dtype=np.float64).reshape(-1, 2))
+    h, w = grid.shape
+    ij = ij[(ij[:, 0] >= 0) & (ij[:, 0] < h) & (ij[:, 1] >= 0) & (ij[:, 1] < w)]
+    _sight(occ, ij.astype(np.int64), int(max_range_m / grid.resolution), int(n_dirs), out)
+    return out
 
 
 def pedestrian_cells(sequence, grid: OccupancyGrid) -> np.ndarray:
@@ -95,16 +136,18 @@ def dimension_targets(desc, boxes: dict) -> list[dict]:
     if "free_x_range" in info and "free_y_range" in info:
         (x0, x1), (y0, y1) = info["free_x_range"], info["free_y_range"]
         out.append({"name": "corridor", "kind": "cavity", "center": [(x0 + x1) / 2, (y0 + y1) / 2], "yaw": 0.0,
-                    "length_m": x1 - x0, "width_m": y1 - y0, "top_m": None})
+                    "length_m": x1 - x0, "width_m": y1 - y0, "top_m": None, "search_m": 0.3})
     for n in sorted(info.get("obstacles") or {}):
         b = boxes[n]
         out.append({"name": n, "kind": "solid", "center": b["center"][:2], "yaw": b["yaw_rad"],
-                    "length_m": b["footprint_m"][0], "width_m": b["footprint_m"][1], "top_m": b["height_m"]})
+                    "length_m": b["footprint_m"][0], "width_m": b["footprint_m"][1], "top_m": b["height_m"],
+                    "search_m": 0.1})
     return out
 
 
-def map_truth(sequence, band_m, resolution_m: float) -> MapTruth:
-    """Truth for a simulated ``sequence`` (a SequenceReader whose source names the world and seed)."""
+def map_truth(sequence, band_m, resolution_m: float, keyframes=None, max_range_m: float = 25.0) -> MapTruth:
+    """Truth for a simulated ``sequence`` (a SequenceReader whose source names the world and seed); with the run's
+    ``keyframes`` (MapKeyframes) also the cells visible from their true sensor positions."""
     from legosm.errors import WorldError
     from sim.truth import object_boxes, truth_grid
     from sim.world import compile_static, load_world
@@ -116,30 +159,64 @@ def map_truth(sequence, band_m, resolution_m: float) -> MapTruth:
     world = compile_static(desc)
     grid = truth_grid(world, resolution_m, tuple(band_m))
     boxes = object_boxes(world)
+    visible = None
+    if keyframes is not None and sequence.ground_truth is not None:
+        from legosm.types import interpolate_poses
+
+        gt = sequence.ground_truth
+        xy = interpolate_poses(gt.stamps, gt.poses, keyframes.stamp)[:, :2, 3]
+        visible = visible_cells(grid, xy, max_range_m)
     return MapTruth(grid, pedestrian_cells(sequence, grid), obstacle_cells(grid, boxes, _obstacle_names(desc, boxes)),
-                    dimension_targets(desc, boxes))
+                    dimension_targets(desc, boxes), visible)
 
 
 def score_maps(products, truth: MapTruth, band_m) -> dict:
     """metrics.json map keys (grid_*, dynamic_ghost_cells, static_obstacle_recall) and ``dimensions``."""
     from legosm.metrics.maps import dynamic_ghost_cells, rectangle_dimensions, score_grid, static_obstacle_recall
 
-    out = score_grid(products.grid, truth.grid)
+    out = score_grid(products.grid, truth.grid, visible=truth.visible)
     out["dynamic_ghost_cells"] = dynamic_ghost_cells(products.grid, truth.grid, truth.dynamic)
-    out["static_obstacle_recall"] = static_obstacle_recall(products.grid, truth.grid, truth.obstacle)
+    out["static_obstacle_recall"] = static_obstacle_recall(products.grid, truth.grid, truth.obstacle,
+                                                           visible=truth.visible)
     pts = products.obstacle_xyz
     hgt = products.floor.height_above(pts)
     band = (hgt >= band_m[0]) & (hgt <= band_m[1])
     dims = {}
     for t in truth.targets:
         est = rectangle_dimensions(pts[band, :2], t["center"], t["yaw"], t["length_m"], t["width_m"], kind=t["kind"],
-                                   heights=hgt[band], top_m=t["top_m"])
+                                   heights=hgt[band], top_m=t["top_m"], search_m=t["search_m"])
         dims[t["name"]] = {"true_length_m": t["length_m"], "true_width_m": t["width_m"],
                            "length_m": est["length_m"], "width_m": est["width_m"],
                            "length_error_m": est["length_m"] - t["length_m"],
                            "width_error_m": est["width_m"] - t["width_m"],
                            "methods": {k: v["method"] for k, v in est["sides"].items()}}
     out["dimensions"] = dims
+    return out
+
+
+def aligned_keyframes(keyframes, trajectory, ground_truth):
+    """``keyframes`` moved by the SE(3) Umeyama transform of ``trajectory`` onto ``ground_truth`` (as ATE's
+    ``evo_ape -a``): the transform comes from the trajectory, never from the map. Returns (keyframes, T)."""
+    from legosm.metrics.trajectory import umeyama
+
+    T = umeyama(trajectory.positions_xyz, ground_truth.positions_xyz)
+    return keyframes.with_poses(T @ keyframes.T_world_lidar), T
+
+
+def score_run(sequence, keyframes, trajectory, maps_cfg, *, align: str = "se3", variants=None) -> dict:
+    """Truth, rebuilt products and scores of one run. ``align``: ``se3`` (the map moved by the trajectory's
+    Umeyama alignment, as ATE) or ``start`` (the map as built, anchored at the first true pose)."""
+    from legosm.maps import build_map_products
+
+    if align not in ("se3", "start"):
+        raise ValueError(f"align must be 'se3' or 'start', got {align!r}")
+    if align == "se3":
+        keyframes, _ = aligned_keyframes(keyframes, trajectory, sequence.ground_truth)
+    truth = map_truth(sequence, maps_cfg.grid.band_m, maps_cfg.grid.resolution_m, keyframes, maps_cfg.max_range_m)
+    products = build_map_products(keyframes, maps_cfg)
+    out = {"map_alignment": align, **score_maps(products, truth, maps_cfg.grid.band_m)}
+    if variants:
+        out["variants"] = score_map_variants(keyframes, maps_cfg, truth, variants)
     return out
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN, OccupancyGrid, snap_origin
 
-__all__ = ["FloorMap", "floor_map", "project_grid"]
+__all__ = ["FloorMap", "floor_map", "project_grid", "band_boxes"]
 
 
 @dataclass
@@ -71,6 +71,21 @@ def floor_map(ground_xyz: np.ndarray, extent_xyz: np.ndarray, resolution: float,
     _, (ii, jj) = ndimage.distance_transform_edt(~seen, return_indices=True)
     fm.z, fm.seen = z[ii, jj], seen
     return fm
+
+
+def band_boxes(floor: FloorMap, band_m: tuple[float, float], tile_m: float = 4.0) -> np.ndarray:
+    """(B, 6) boxes [x0 y0 z0 x1 y1 z1] that cover the height band over the floor, one per ``tile_m`` tile
+    (its floor's min + low .. max + high), so the octree is read only where the grid looks."""
+    h, w = floor.z.shape
+    n = max(1, int(round(tile_m / floor.resolution)))
+    out = []
+    for i0 in range(0, h, n):
+        for j0 in range(0, w, n):
+            z = floor.z[i0:i0 + n, j0:j0 + n]
+            x0, y0 = floor.origin_xy + np.array([j0, i0]) * floor.resolution
+            x1, y1 = floor.origin_xy + np.array([min(j0 + n, w), min(i0 + n, h)]) * floor.resolution
+            out.append([x0, y0, z.min() + band_m[0], x1 - 1e-6, y1 - 1e-6, z.max() + band_m[1]])
+    return np.asarray(out, dtype=np.float64)
 
 
 def project_grid(leaves, floor: FloorMap, band_m: tuple[float, float]) -> OccupancyGrid:

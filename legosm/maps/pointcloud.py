@@ -1,8 +1,10 @@
 """Map keyframes (the input of every map product) and the global point-cloud map.
 
-A *map keyframe* is a SLAM keyframe that keeps its whole deskewed cloud (ground included),
+A *map keyframe* is a mapped scan that keeps its whole deskewed cloud (ground included),
 voxelised at ``maps.keyframe_leaf_m`` and cut at ``maps.max_range_m``, in the lidar frame at
-its stamp, with its final (loop-corrected) pose ``T_world_lidar``. ``OUT/map_keyframes.npz``
+its deskew reference time, taken every ``maps.keyframe_spacing_m`` of travel or
+``maps.keyframe_interval_s``; its final pose ``T_world_lidar`` follows the SLAM keyframe it is
+anchored to through every loop correction. ``OUT/map_keyframes.npz``
 stores them so ``legosm map OUT`` can rebuild the products with other parameters:
 
 =============  ==============  ===============================================

@@ -24,7 +24,7 @@ from legosm.config import MapsConfig
 from legosm.errors import MapError
 from legosm.io.mapserver import OccupancyGrid, write_map_server
 from legosm.io.pcd import write_pcd
-from legosm.maps.grid import FloorMap, floor_map, project_grid
+from legosm.maps.grid import FloorMap, band_boxes, floor_map, project_grid
 from legosm.maps.ground_plane import fit_ground
 from legosm.io.atomic import atomic_write_bytes
 from legosm.maps.octomap import (POINT_DROP, POINT_GROUND, POINT_OBSTACLE, build_octomap, octree_leaves,
@@ -95,8 +95,7 @@ def build_map_products(keyframes: MapKeyframes, cfg: MapsConfig = MapsConfig(), 
 
     t0 = time.perf_counter()
     floor = floor_map(gm.xyz[ground], gm.xyz[kept], cfg.grid.resolution_m)
-    lo, hi = cfg.grid.band_m
-    leaves = octree_leaves(tree, (float(floor.z.min()) + lo, float(floor.z.max()) + hi))
+    leaves = octree_leaves(tree, boxes=band_boxes(floor, cfg.grid.band_m))
     grid = project_grid(leaves, floor, cfg.grid.band_m)
     tm["grid"] = time.perf_counter() - t0
     return MapProducts(gm.xyz, ground, kept, tree, bt, floor, grid, tm)

@@ -3,9 +3,10 @@
 Grids follow :mod:`legosm.io.mapserver` (lattice-aligned origins), so a built grid and a truth
 grid of one resolution overlay by an integer shift. Definitions (``tol`` = 1 cell, Chebyshev):
 
-* **visible truth obstacles** ``S``: truth-occupied cells with a 4-neighbour that is truth-free
-  and known (free or occupied) in the built grid: the obstacle surfaces facing space the sensor
-  observed. Wall interiors and rock behind them are not visible and never count.
+* **visible truth obstacles** ``S``: the caller's ``visible`` mask (truth-occupied cells the sensor
+  had in line of sight, e.g. from the true trajectory) or, without one, truth-occupied cells with a
+  4-neighbour that is truth-free and known (free or occupied) in the built grid: the obstacle
+  surfaces facing space the sensor observed. Wall interiors and rock behind them never count.
 * **judged built obstacles** ``B``: built-occupied cells where truth is known (free or occupied).
 * ``grid_precision``: share of ``B`` with a truth-occupied cell within ``tol``;
   ``grid_recall``: share of ``S`` with a built-occupied cell within ``tol``; ``grid_f1``;
@@ -55,20 +56,23 @@ def _dilate(mask: np.ndarray, cells: int) -> np.ndarray:
     return ndimage.binary_dilation(mask, structure=np.ones((2 * cells + 1,) * 2, dtype=bool))
 
 
-def _visible_truth(b: np.ndarray, t: np.ndarray) -> np.ndarray:
+def _visible_truth(b: np.ndarray, t: np.ndarray, visible: np.ndarray | None = None) -> np.ndarray:
     from scipy import ndimage
 
+    if visible is not None:
+        return np.asarray(visible, dtype=bool) & (t == OCCUPIED)
     seen_free = (t == FREE) & (b != UNKNOWN)
     touch = ndimage.binary_dilation(seen_free, structure=ndimage.generate_binary_structure(2, 1))
     return (t == OCCUPIED) & touch
 
 
-def score_grid(built: OccupancyGrid, truth: OccupancyGrid, tol_cells: int = 1) -> dict:
+def score_grid(built: OccupancyGrid, truth: OccupancyGrid, tol_cells: int = 1,
+               visible: np.ndarray | None = None) -> dict:
     """``grid_iou grid_precision grid_recall grid_f1`` and the cell counts behind them (module docstring)."""
     b = overlay(built, truth)
     t = truth.data
     B = (b == OCCUPIED) & (t != UNKNOWN)
-    S = _visible_truth(b, t)
+    S = _visible_truth(b, t, visible)
     tp_b = int((B & _dilate(t == OCCUPIED, tol_cells)).sum())
     tp_s = int((S & _dilate(b == OCCUPIED, tol_cells)).sum())
     p = tp_b / B.sum() if B.any() else float("nan")
@@ -89,10 +93,10 @@ def dynamic_ghost_cells(built: OccupancyGrid, truth: OccupancyGrid, dynamic: np.
 
 
 def static_obstacle_recall(built: OccupancyGrid, truth: OccupancyGrid, obstacle: np.ndarray,
-                           tol_cells: int = 1) -> float:
+                           tol_cells: int = 1, visible: np.ndarray | None = None) -> float:
     """Share of the visible cells of ``obstacle`` (truth frame, bool) with a built-occupied cell within tol."""
     b = overlay(built, truth)
-    vis = _visible_truth(b, truth.data) & np.asarray(obstacle, dtype=bool)
+    vis = _visible_truth(b, truth.data, visible) & np.asarray(obstacle, dtype=bool)
     if not vis.any():
         return float("nan")
     return float((vis & _dilate(b == OCCUPIED, tol_cells)).sum() / vis.sum())

@@ -36,7 +36,8 @@ def lap(tmp_path_factory):
     gt = seq.ground_truth
     runs = {}
     for method in ("none", "euclidean", "both"):
-        res = run_slam(seq, out / method, LegoSMConfig().with_overrides({"loop": {"method": method}}),
+        res = run_slam(seq, out / method, LegoSMConfig().with_overrides({"loop": {"method": method},
+                                                                         "maps": {"enabled": False}}),
                        progress=False)
         loops = read_loops_csv(out / method / "loops.csv")
         runs[method] = (ate(gt, res.trajectory), loops,

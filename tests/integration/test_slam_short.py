@@ -7,11 +7,12 @@ when this test was written (2026-12-15) plus a small margin, never loosened to p
 
 | scenario | ATE rmse | end drift | path est / true | thresholds (ATE, end drift, length) |
 |---|---|---|---|---|
-| loop_corridor_short | 0.066 m | 0.32 m | 38.06 / 38.09 m | 0.09 m, 0.40 m, 1 % |
-| mine_roadway_short | 0.018 m | 0.16 m | 37.99 / 38.04 m | 0.03 m, 0.22 m, 1 % |
+| loop_corridor_short | 0.022 m | 0.18 m | 38.16 / 38.09 m | 0.04 m, 0.25 m, 1 % |
+| mine_roadway_short | 0.016 m | 0.17 m | 38.01 / 38.04 m | 0.03 m, 0.22 m, 1 % |
 
-The narrow corridor is not here: it fails (ATE 3.8 m on narrow_corridor_short; the 1.8 m wide,
-smooth corridor leaves the along-corridor direction degenerate). See the issue note.
+(First measured 0.066 m / 0.32 m and 0.018 m / 0.16 m; re-measured after the grazing-beam and
+degeneracy changes of issue 6, and the loop corridor's bounds tightened from 0.09 m / 0.40 m.) The narrow corridor (ATE 0.041 m since those changes,
+3.8 m before) is checked in test_maps_short.py, which simulates it anyway.
 """
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from legosm.runner import run_slam
 ROOT = Path(__file__).resolve().parents[2]
 
 CASES = {
-    "loop_corridor_short": dict(ate_m=0.09, end_m=0.40, length_rel=0.01),
+    "loop_corridor_short": dict(ate_m=0.04, end_m=0.25, length_rel=0.01),
     "mine_roadway_short": dict(ate_m=0.03, end_m=0.22, length_rel=0.01),
 }
 

@@ -90,9 +90,10 @@ def test_nan_points_are_dropped_and_empty_scans_skipped(sequence, tmp_path, caps
     assert "dropped 10 NaN/inf points" in err and "1 empty scans skipped" in err
     est = read_tum(out / "trajectory.tum")
     assert len(est) == N and np.all(np.isfinite(est.poses))
-    # the skipped scan's pose is extrapolated with the motion model, not frozen at the last one
-    p_true = np.linalg.matrix_power(STEP, 10)[:3, 3]
-    assert np.linalg.norm(est.poses[10][:3, 3] - p_true) < 0.5 * np.linalg.norm(est.poses[9][:3, 3] - p_true)
+    # the skipped scan's pose is extrapolated with the motion model (one 6 cm step on), not frozen at the last one
+    step = np.linalg.norm(est.poses[10][:3, 3] - est.poses[9][:3, 3])
+    prev = np.linalg.norm(est.poses[9][:3, 3] - est.poses[8][:3, 3])
+    assert step > 0.5 * np.linalg.norm(STEP[:3, 3]) and abs(step - prev) < 0.02, (step, prev)
 
 
 def test_missing_time_field_is_derived_from_azimuth_and_reported(sequence, tmp_path, capsys):

@@ -22,12 +22,13 @@ CFG = LegoSMConfig()
 START = np.eye(4)
 
 
-def frontend(scan, motion):
+def frontend(scan, motion, cfg=None):
     """Sharp/flat (for the solve) and less-sharp/less-flat (reference) clouds, deskewed by ``motion``."""
-    img = project(scan, VLP16, CFG.projection)
-    cloud = segment(img, mark_ground(img, VLP16, CFG.ground), ground_rows_for(VLP16, CFG.ground),
-                    CFG.segmentation, VLP16)
-    f = extract_features(cloud, CFG.features)
+    cfg = cfg or CFG
+    img = project(scan, VLP16, cfg.projection)
+    cloud = segment(img, mark_ground(img, VLP16, cfg.ground), ground_rows_for(VLP16, cfg.ground),
+                    cfg.segmentation, VLP16)
+    f = extract_features(cloud, cfg.features)
     d = lambda idx: deskew_points(cloud.xyz[idx], cloud.time_s[idx], motion, VLP16.period_s)  # noqa: E731
     lf = deskew_points(f.less_flat_xyz, f.less_flat_time_s, motion, VLP16.period_s)
     return (d(f.sharp), cloud.ring[f.sharp], d(f.flat), cloud.ring[f.flat],
@@ -39,22 +40,27 @@ def pose_error(T_est, T_true):
     return np.linalg.norm(e[:3]), np.degrees(np.linalg.norm(e[3:]))
 
 
-def test_odometry_recovers_a_known_motion():
-    """One sweep's motion (8 cm forward, 1 cm left, 0.4 deg yaw, small roll/pitch/z) within 1 cm and 0.05 deg.
+@pytest.mark.parametrize("parallel_ratio, bound_m", [(0.02, 0.01), (0.008, 0.012)])
+def test_odometry_recovers_a_known_motion(parallel_ratio, bound_m):
+    """One sweep's motion (8 cm forward, 1 cm left, 0.4 deg yaw, small roll/pitch/z) within ~1 cm and 0.05 deg.
 
-    Measured: 8.0 mm / 0.031 deg, limited by the edge step (a corner is sampled only every 0.2 deg
-    of azimuth, 1.7 cm at 5 m). The same pair swept while moving (deskewed) gives 23 mm / 0.13 deg.
+    Measured: 8.0 mm / 0.031 deg with LeGO-LOAM's grazing-beam ratio 0.02, limited by the edge step (a
+    corner is sampled only every 0.2 deg of azimuth, 1.7 cm at 5 m); 10.2 mm / 0.028 deg with legosm's
+    default 0.008, which drops a few corner points seen at grazing incidence here but removes the fake
+    edges that stalled the narrow corridor (config.FeatureConfig.parallel_ratio). The same pair swept
+    while moving (deskewed) gives 23 mm / 0.13 deg.
     """
+    cfg = CFG.with_overrides({"features": {"parallel_ratio": parallel_ratio}})
     M = se3_exp(np.array([0.08, 0.01, 0.004, np.radians(0.05), np.radians(-0.05), np.radians(0.4)]))
     a = synthetic.cast(VLP16, START)
     b = synthetic.cast(VLP16, START @ M)
-    fa, fb = frontend(a, np.eye(4)), frontend(b, np.eye(4))
-    odo = ScanToScanOdometry(CFG.odometry)
+    fa, fb = frontend(a, np.eye(4), cfg), frontend(b, np.eye(4), cfg)
+    odo = ScanToScanOdometry(cfg.odometry)
     odo.set_reference(*fa[4:])
     res = odo.register(fb[0], fb[2], T_guess=np.eye(4))
     assert res.ok
     dt, dr = pose_error(res.T_prev_cur, M)
-    assert dt < 0.01 and dr < 0.05, (dt, dr)
+    assert dt < bound_m and dr < 0.05, (dt, dr)
 
 
 def test_odometry_without_reference_or_with_too_few_features_keeps_the_guess():

@@ -122,10 +122,11 @@ def test_clearing_erases_the_pedestrian_and_keeps_the_walls(seen3_gone7):
 
 
 def test_three_hits_outlast_six_misses():
-    """Seen in 3 keyframes, gone in 6: the box-face voxels crossed once per later keyframe keep log-odds
-    3 logit(0.7) + 6 logit(0.4) = +0.109 > 0, so their cells stay OCCUPIED (7 later keyframes are needed)."""
+    """With OctoMap's prob_hit 0.7 (legosm's default is 0.55), seen in 3 keyframes, gone in 6: the box-face voxels
+    crossed once per later keyframe keep log-odds 3 logit(0.7) + 6 logit(0.4) = +0.109 > 0, so their cells stay
+    OCCUPIED (7 later keyframes are needed)."""
     kf, _ = make_keyframes(3, 6)
-    tree = build_octomap(kf, labels(kf), OctoMapConfig())
+    tree = build_octomap(kf, labels(kf), OctoMapConfig(prob_hit=0.7))
     grid, lv = project(kf, tree)
     under = footprint(grid)
     assert 0 < (grid.data[under] == OCCUPIED).sum() < under.sum()
@@ -181,8 +182,8 @@ def test_read_bt_rejects_missing_and_garbage_files(tmp_path):
         read_bt(garbage)
 
 
-def test_floor_return_at_a_bin_edge_leaves_no_floor_voxel():
-    """A ground return exactly 1.25 m away (a multiple of the 0.25 m ray bin) only clears: no occupied voxel."""
+def test_a_floor_return_only_clears():
+    """A ground return (1.25 m away) clears its ray and its own voxel: the octree holds no occupied voxel."""
     T = np.eye(4)
     T[:3, 3] = [0.0, 0.0, 0.75]
     kf = MapKeyframes.from_clouds([0], [0.0], [T], [np.array([[1.0, 0.0, -0.75]], dtype=np.float32)])
