@@ -34,8 +34,7 @@ def run_one(job) -> dict:
     from legosm.io.sequence import SequenceReader
     from legosm.metrics.trajectory import ate
     from legosm.runner import run_slam
-    from legosm.maps import MapKeyframes
-    from sim.map_scoring import VARIANTS, score_run, storage_bytes
+    from sim.map_scoring import VARIANTS, map_truth, score_run, storage_bytes
     from sim.scenario import load_scenario
     from sim.simulator import simulate_once
 
@@ -44,9 +43,11 @@ def run_one(job) -> dict:
     out = OUT / f"{name}-seed{seed}" / "slam"
     cfg = LegoSMConfig().with_overrides({"loop": {"method": scenario.slam.loop_method}})
     res = run_slam(seq, out, cfg, progress=False, overwrite=True, initial_pose=seq.ground_truth.poses[0])
-    kf = MapKeyframes.load(out / "map_keyframes.npz")
-    s = score_run(seq, kf, res.trajectory, cfg.maps, align="se3", variants=list(VARIANTS) if variants else None)
-    start = score_run(seq, kf, res.trajectory, cfg.maps, align="start")
+    kf = res.maps.keyframes
+    truth = map_truth(seq, cfg.maps.grid.band_m, cfg.maps.grid.resolution_m, kf, cfg.maps.max_range_m)
+    s = score_run(seq, kf, res.trajectory, cfg.maps, align="se3", variants=list(VARIANTS) if variants else None,
+                  truth=truth)
+    start = score_run(seq, kf, res.trajectory, cfg.maps, align="start", truth=truth, products=res.maps)
     timing = json.loads((out / "timing.json").read_text())
     row = {"scenario": name, "seed": seed, "duration_s": float(seq.stamps[-1] - seq.stamps[0]),
            "ate_rmse_m": ate(seq.ground_truth, res.trajectory).rmse, **s, **storage_bytes(out),

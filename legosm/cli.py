@@ -292,8 +292,8 @@ def _map(args) -> int:
 
     import yaml
 
-    from legosm.config import LegoSMConfig
-    from legosm.errors import ConfigError, FormatError
+    from legosm.config import LegoSMConfig, read_overrides
+    from legosm.errors import FormatError
     from legosm.io.atomic import atomic_write_text
     from legosm.maps import MapKeyframes, write_map_products
     from legosm.runner import build_maps
@@ -312,13 +312,7 @@ def _map(args) -> int:
         raise FormatError(f"{cfg_path}: field 'slam' missing: not a legosm run folder")
     cfg = LegoSMConfig().with_overrides(doc["slam"], source=str(cfg_path))
     if args.config:
-        try:
-            over = yaml.safe_load(args.config.read_text()) or {}
-        except OSError as e:
-            raise ConfigError(f"{args.config}: cannot read config: {e.strerror or e}") from None
-        except yaml.YAMLError as e:
-            raise ConfigError(f"{args.config}: not valid YAML: {e}") from None
-        cfg = cfg.with_overrides(over, source=str(args.config))
+        cfg = cfg.with_overrides(read_overrides(args.config), source=str(args.config))
     cfg = cfg.with_overrides({"maps": {"enabled": True}}, source="legosm map")
     kf = MapKeyframes.load(out / "map_keyframes.npz")
     products = build_maps(kf, cfg.maps, progress=not args.quiet)

@@ -21,7 +21,7 @@ __all__ = [
     "ProjectionConfig", "GroundConfig", "SegmentationConfig", "FeatureConfig", "DeskewConfig",
     "OdometryConfig", "MappingConfig", "BackendConfig", "EuclideanLoopConfig", "LoopConfig",
     "GroundPlaneConfig", "OutlierConfig", "OctoMapConfig", "GridConfig", "MapsConfig",
-    "LegoSMConfig", "load_config",
+    "LegoSMConfig", "load_config", "read_overrides",
 ]
 
 PosFloat = Field(gt=0)
@@ -452,8 +452,8 @@ def _validate(data: dict, source: str) -> LegoSMConfig:
         raise ConfigError(f"{source}: {where}: {err['msg']}") from None
 
 
-def load_config(path) -> LegoSMConfig:
-    """Defaults overridden by the YAML file at ``path``; one-line ConfigError on any problem."""
+def read_overrides(path) -> dict:
+    """The mapping of config overrides in the YAML file at ``path`` ({} when empty); one-line ConfigError."""
     import yaml
 
     path = Path(path)
@@ -467,6 +467,10 @@ def load_config(path) -> LegoSMConfig:
         mark = getattr(e, "problem_mark", None)
         line = f" line {mark.line + 1}" if mark is not None else ""
         raise ConfigError(f"{path}:{line} not valid YAML: {getattr(e, 'problem', e)}") from None
-    if data is None:
-        data = {}
+    return {} if data is None else data
+
+
+def load_config(path) -> LegoSMConfig:
+    """Defaults overridden by the YAML file at ``path``; one-line ConfigError on any problem."""
+    data = read_overrides(path)
     return LegoSMConfig().with_overrides(data, source=str(path)) if data else LegoSMConfig()

@@ -259,20 +259,30 @@ class LegoSM:
         keep = image.valid & (image.range_m <= mc.max_range_m)
         xyz = self._deskew(image.xyz[keep], image.time_s[keep], motion)
         cloud = voxel_downsample(xyz, mc.keyframe_leaf_m).astype(np.float32)
+        self._map_clouds.append((idx, stamp, self._anchor_of(T_ref), cloud))
+
+    def _anchor_of(self, T: np.ndarray) -> tuple[int, np.ndarray]:
+        """(latest keyframe id, T_keyframe_pose) so the pose follows that keyframe's corrections; (-1, T) before
+        the first keyframe."""
         if self.keyframes:
             kf = self.keyframes[-1]
-            anchor = (kf.id, se3_inverse(kf.T_world_lidar) @ T_ref)
-        else:
-            anchor = (-1, T_ref.copy())
-        self._map_clouds.append((idx, stamp, anchor, cloud))
+            return kf.id, se3_inverse(kf.T_world_lidar) @ T
+        return -1, T.copy()
+
+    def _resolve(self, anchors) -> np.ndarray:
+        """(N, 4, 4) world poses of (keyframe id, relative pose) anchors under the current keyframe poses."""
+        out = np.empty((len(anchors), 4, 4))
+        for i, (k, rel) in enumerate(anchors):
+            out[i] = rel if k < 0 else self.keyframes[k].T_world_lidar @ rel
+        return self.T_world_slam @ out
 
     def map_keyframes(self):
         """The map keyframes under their current (loop-corrected) poses (:class:`legosm.maps.MapKeyframes`)."""
         from legosm.maps.pointcloud import MapKeyframes
 
-        poses = [rel if k < 0 else self.keyframes[k].T_world_lidar @ rel for _, _, (k, rel), _ in self._map_clouds]
-        return MapKeyframes.from_clouds([m[0] for m in self._map_clouds], [m[1] for m in self._map_clouds],
-                                        [self.T_world_slam @ T for T in poses], [m[3] for m in self._map_clouds])
+        poses = self._resolve([m[2] for m in self._map_clouds])
+        return MapKeyframes.from_clouds([m[0] for m in self._map_clouds], [m[1] for m in self._map_clouds], poses,
+                                        [m[3] for m in self._map_clouds])
 
     def _map(self, est, stamp, idx, less_sharp, less_flat, outliers, tm, raw) -> None:
         c = self.config
@@ -359,11 +369,7 @@ class LegoSM:
         self.counters["degenerate_odometry"] += int(est.degenerate_odometry)
         self.counters["degenerate_mapping"] += int(est.degenerate_mapping)
         self.counters["mapped"] += int(est.mapped)
-        if self.keyframes:
-            kf = self.keyframes[-1]
-            self._anchor.append((kf.id, se3_inverse(kf.T_world_lidar) @ est.T_world_lidar))
-        else:
-            self._anchor.append((-1, est.T_world_lidar.copy()))
+        self._anchor.append(self._anchor_of(est.T_world_lidar))
         self._stamps.append(est.stamp)
         self._odom.append(est.T_odom_lidar)
         self.estimates.append(est)
@@ -373,11 +379,7 @@ class LegoSM:
 
     def trajectory(self) -> Trajectory:
         """Final T_world_lidar of every processed scan, after all loop corrections."""
-        poses = np.array([kf.T_world_lidar for kf in self.keyframes]) if self.keyframes else np.zeros((0, 4, 4))
-        out = np.empty((len(self._anchor), 4, 4))
-        for i, (k, rel) in enumerate(self._anchor):
-            out[i] = rel if k < 0 else poses[k] @ rel
-        return Trajectory(np.array(self._stamps), self.T_world_slam @ out)
+        return Trajectory(np.array(self._stamps), self._resolve(self._anchor))
 
     def keyframe_time(self, k: int) -> float:
         """Time (s) at which keyframe ``k``'s pose holds: its stamp plus the deskew reference offset."""

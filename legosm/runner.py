@@ -78,7 +78,7 @@ def write_slam_outputs(pipe, out: Path, extra_config: dict | None = None, maps=N
               "scans_per_s": stages.get("scans_per_s", 0.0), "scans": len(pipe.estimates),
               "keyframes": len(pipe.keyframes), "loops": len(pipe.loops), "counters": dict(pipe.counters)}
     if maps is not None:
-        pipe.map_keyframes().save(out / "map_keyframes.npz")
+        maps.keyframes.save(out / "map_keyframes.npz")
         timing["maps"] = {**maps.summary(), "bytes": write_map_products(maps, out)}
     atomic_write_text(out / "timing.json", json.dumps(timing, indent=2) + "\n")
     doc = {"sensor": pipe.sensor.model_dump(mode="json"), "slam": pipe.config.model_dump(mode="json")}

@@ -203,17 +203,23 @@ def aligned_keyframes(keyframes, trajectory, ground_truth):
     return keyframes.with_poses(T @ keyframes.T_world_lidar), T
 
 
-def score_run(sequence, keyframes, trajectory, maps_cfg, *, align: str = "se3", variants=None) -> dict:
-    """Truth, rebuilt products and scores of one run. ``align``: ``se3`` (the map moved by the trajectory's
-    Umeyama alignment, as ATE) or ``start`` (the map as built, anchored at the first true pose)."""
+def score_run(sequence, keyframes, trajectory, maps_cfg, *, align: str = "se3", variants=None,
+              truth: MapTruth | None = None, products=None) -> dict:
+    """Scores of one run's map. ``align``: ``se3`` (the map rebuilt after the trajectory's Umeyama alignment, as
+    ATE) or ``start`` (the map as built, anchored at the first true pose: ``products`` when given). ``truth``
+    (from :func:`map_truth` with these keyframes) does not depend on the alignment and may be passed in."""
     from legosm.maps import build_map_products
 
     if align not in ("se3", "start"):
         raise ValueError(f"align must be 'se3' or 'start', got {align!r}")
+    if truth is None:
+        truth = map_truth(sequence, maps_cfg.grid.band_m, maps_cfg.grid.resolution_m, keyframes,
+                          maps_cfg.max_range_m)
     if align == "se3":
         keyframes, _ = aligned_keyframes(keyframes, trajectory, sequence.ground_truth)
-    truth = map_truth(sequence, maps_cfg.grid.band_m, maps_cfg.grid.resolution_m, keyframes, maps_cfg.max_range_m)
-    products = build_map_products(keyframes, maps_cfg)
+        products = None
+    if products is None:
+        products = build_map_products(keyframes, maps_cfg)
     out = {"map_alignment": align, **score_maps(products, truth, maps_cfg.grid.band_m)}
     if variants:
         out["variants"] = score_map_variants(keyframes, maps_cfg, truth, variants)

@@ -39,9 +39,10 @@ MAP_FILES = ("map.pcd", "octomap.bt", "grid.yaml", "grid.pgm")
 
 @dataclass
 class MapProducts:
-    """Everything the map stage made. ``map_xyz``: map.pcd voxels; ``ground`` / ``kept``: per voxel, GPF ground
-    and (non-ground) kept by SOR; ``obstacle_xyz``: the kept non-ground voxels (world, metres)."""
+    """Everything the map stage made, from ``keyframes``. ``map_xyz``: map.pcd voxels; ``ground`` / ``kept``: per
+    voxel, GPF ground and (non-ground) kept by SOR; ``obstacle_xyz``: the kept non-ground voxels (world, metres)."""
 
+    keyframes: MapKeyframes
     map_xyz: np.ndarray
     ground: np.ndarray
     kept: np.ndarray
@@ -98,7 +99,7 @@ def build_map_products(keyframes: MapKeyframes, cfg: MapsConfig = MapsConfig(), 
     leaves = octree_leaves(tree, boxes=band_boxes(floor, cfg.grid.band_m))
     grid = project_grid(leaves, floor, cfg.grid.band_m)
     tm["grid"] = time.perf_counter() - t0
-    return MapProducts(gm.xyz, ground, kept, tree, bt, floor, grid, tm)
+    return MapProducts(keyframes, gm.xyz, ground, kept, tree, bt, floor, grid, tm)
 
 
 def write_map_products(products: MapProducts, out: str | Path) -> dict[str, int]:
