@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
@@ -24,7 +22,6 @@ from legosm.io.sequence import SequenceReader  # noqa: E402
 from legosm.metrics.trajectory import ate, end_drift, rpe  # noqa: E402
 from legosm.pipeline import STAGES  # noqa: E402
 from legosm.runner import run_slam  # noqa: E402
-from legosm.types import Trajectory, scan_xyz  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = "loop_corridor_short,mine_roadway_short,parking_garage_short,narrow_corridor_short"
@@ -36,22 +33,6 @@ def sequence_for(name: str, out: Path) -> SequenceReader:
 
     return SequenceReader(simulate_once(load_scenario(ROOT / "scenarios" / f"{name}.yaml"), out / name / "sequence",
                                         progress=True))
-
-
-def kiss_icp(seq: SequenceReader) -> tuple[Trajectory, float]:
-    from kiss_icp.config import load_config
-    from kiss_icp.kiss_icp import KissICP
-
-    cfg = load_config(None)
-    cfg.data.deskew, cfg.data.max_range, cfg.data.min_range = True, seq.sensor.max_range_m, 1.0
-    cfg.registration.max_num_threads = 1
-    odo = KissICP(cfg)
-    poses, t0 = [], time.perf_counter()
-    for i in range(len(seq)):
-        s = seq[i]
-        odo.register_frame(scan_xyz(s), s["time"].astype(np.float64) / seq.sensor.period_s)
-        poses.append(np.array(odo.last_pose))
-    return Trajectory(seq.stamps, np.array(poses)), len(seq) / (time.perf_counter() - t0)
 
 
 def accuracy_row(name, method, gt, est, sps):
@@ -95,10 +76,13 @@ def main() -> None:
             if loop == args.loops.split(",")[0]:
                 acc.add_row(*accuracy_row(name, "legosm odometry only", gt, res.odometry, t["scans_per_s"]))
         if not args.no_peer:
+            from legosm.errors import LegosmError
+            from sim.peers import run_peer
+
             try:
-                traj, sps = kiss_icp(seq)
-            except ImportError:
-                console.print("kiss-icp not installed (pip install kiss-icp): peer column skipped")
+                traj, sps = run_peer("kiss-icp", seq)
+            except LegosmError as exc:
+                console.print(f"{exc}: peer column skipped")
                 args.no_peer = True
             else:
                 acc.add_row(*accuracy_row(name, "KISS-ICP", gt, traj, sps))

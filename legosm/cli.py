@@ -1,4 +1,4 @@
-"""The ``legosm`` command line: ``legosm info``, ``legosm convert``, ``legosm slam``, ``legosm map`` (eval follows).
+"""The ``legosm`` command line: ``legosm info``, ``legosm convert``, ``legosm slam``, ``legosm map``, ``legosm eval``.
 
 Each subcommand is one function decorated with :func:`_command` that adds its parser and
 returns the handler; handlers import what they need lazily so ``legosm --help`` is fast.
@@ -330,6 +330,118 @@ def _map(args) -> int:
     g = products.grid
     print(f"wrote {out}: map.pcd {sizes['map.pcd']} B, octomap.bt {sizes['octomap.bt']} B, grid {g.shape[1]} x "
           f"{g.shape[0]} cells at {g.resolution:g} m, {sum(products.timing_s.values()):.1f} s")
+    return 0
+
+
+# ------------------------------------------------------------------ eval
+
+_ALIGNMENT = {"se3": "SE(3) Umeyama (as evo_ape -a)", "none": "none"}
+
+
+@_command
+def _eval_parser(sub):
+    p = sub.add_parser("eval", help="score an estimated trajectory against a reference (ATE, RPE, drift, KITTI)",
+                       description="TUM files are associated by stamp (as evo), KITTI poses files matched by "
+                                   "index. Example: legosm eval --gt runs/demo/ground_truth.tum "
+                                   "--est runs/demo-slam/trajectory.tum --json runs/demo-slam/eval.json")
+    p.add_argument("--gt", type=Path, required=True, metavar="GT", help="reference trajectory file")
+    p.add_argument("--est", type=Path, required=True, metavar="EST", help="estimated trajectory file")
+    p.add_argument("--format", choices=("tum", "kitti"), default="tum",
+                   help="file format of both: tum (t x y z qx qy qz qw) or kitti (3x4 poses, no stamps) "
+                        "(default: %(default)s)")
+    p.add_argument("--align", choices=tuple(_ALIGNMENT), default="se3",
+                   help="ATE alignment: se3 (Umeyama, as evo_ape -a) or none (default: %(default)s)")
+    p.add_argument("--delta", type=float, default=1.0, metavar="N", help="RPE delta (default: 1)")
+    p.add_argument("--delta-unit", choices=("scans", "m"), default="scans",
+                   help="RPE delta unit: scans (all pairs) or m of path (consecutive pairs, as evo_rpe) "
+                        "(default: %(default)s)")
+    p.add_argument("--kitti-lengths", default=None, metavar="L1,L2,...",
+                   help="KITTI segment lengths in metres (default: 100,200,...,800)")
+    p.add_argument("--max-diff", type=float, default=0.01, metavar="S",
+                   help="TUM association: max stamp difference in seconds (default: %(default)s)")
+    p.add_argument("--json", type=Path, default=None, metavar="OUT", help="also write the metrics as flat JSON")
+    p.set_defaults(handler=_eval)
+
+
+def _read_pair(args):
+    """(gt, est) matched pose by pose: TUM by stamp, KITTI by index (equal counts required)."""
+    from legosm.metrics.trajectory import associate
+
+    if args.format == "kitti":
+        from legosm.io.kitti import read_kitti_poses
+
+        gt, est = read_kitti_poses(args.gt), read_kitti_poses(args.est)
+        if len(gt) != len(est):
+            raise LegosmError(f"{args.est}: {len(est)} poses but {args.gt} has {len(gt)}: KITTI poses files have "
+                              f"no stamps, so they are matched by index and need equal counts")
+        return gt, est
+    from legosm.io.tum import read_tum
+
+    return associate(read_tum(args.gt), read_tum(args.est), args.max_diff)
+
+
+def _kitti_lengths(text: str | None):
+    if text is None:
+        return None
+    try:
+        lengths = tuple(float(v) for v in text.replace(",", " ").split())
+    except ValueError:
+        lengths = ()
+    if not lengths or not all(v > 0 and v < float("inf") for v in lengths):
+        raise LegosmError(f"--kitti-lengths {text!r}: expected comma-separated lengths > 0 in metres")
+    return lengths
+
+
+def _eval(args) -> int:
+    import json
+    import math
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from legosm.io.atomic import atomic_write_text
+    from legosm.metrics.trajectory import KITTI_LENGTHS_M, trajectory_metrics
+
+    lengths = _kitti_lengths(args.kitti_lengths)
+    gt, est = _read_pair(args)
+    unit = args.delta_unit
+    delta = int(args.delta) if unit == "scans" and float(args.delta).is_integer() else args.delta
+    m = trajectory_metrics(gt, est, rpe_delta=delta, rpe_unit=unit, kitti_lengths=lengths,
+                           align=args.align == "se3")
+    print(f"alignment: {_ALIGNMENT[args.align]}")
+    stats = ("rmse", "mean", "median", "std", "min", "max")
+    t = Table(title=f"{args.est} vs {args.gt} ({len(gt)} poses)")
+    t.add_column("error")
+    for s in stats:
+        t.add_column(s, justify="right")
+    pairs = "all pairs" if unit == "scans" else "consecutive pairs"
+    t.add_row("ATE (m), " + ("SE(3)-aligned" if args.align == "se3" else "unaligned"),
+              *(f"{m[f'ate_{s}_m']:.4f}" for s in stats))
+    t.add_row(f"RPE trans (m), delta {delta:g} {unit}, {pairs}", *(f"{m[f'rpe_trans_{s}_m']:.4f}" for s in stats))
+    t.add_row(f"RPE rot (deg), delta {delta:g} {unit}, {pairs}", *(f"{m[f'rpe_rot_{s}_deg']:.4f}" for s in stats))
+    console = Console(width=None if sys.stdout.isatty() else 120)
+    console.print(t)
+    d = Table(show_header=False)
+    shortest = min(lengths or KITTI_LENGTHS_M)
+    kitti = (f"{m['kitti_trans_pct']:.3f} %, {m['kitti_rot_deg_per_100m']:.4f} deg/100 m "
+             f"({m['kitti_segments']} segments)" if m["kitti_segments"] else f"n/a (path shorter than {shortest:g} m)")
+    rows = [("length est / gt", f"{m['length_est_m']:.3f} m / {m['length_gt_m']:.3f} m"),
+            ("length deviation", f"{m['length_deviation_m']:+.3f} m"),
+            ("ATE unaligned rmse / mean / max",
+             " / ".join(f"{m[f'ate_{s}_unaligned_m']:.4f}" for s in ("rmse", "mean", "max")) + " m"),
+            ("end drift", f"{m['end_drift_m']:.4f} m, {m['end_drift_deg']:.4f} deg"),
+            ("return x / y / z", " / ".join(f"{m[f'return_{a}_m']:+.4f}" for a in "xyz") + " m"),
+            ("return roll / pitch / yaw",
+             " / ".join(f"{m[f'return_{a}_deg']:+.4f}" for a in ("roll", "pitch", "yaw")) + " deg"),
+            ("KITTI", kitti)]
+    for k, v in rows:
+        d.add_row(k, v)
+    console.print(d)
+    if args.json is not None:
+        doc = {"alignment": _ALIGNMENT[args.align],
+               **{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}}
+        atomic_write_text(args.json, json.dumps(doc, indent=1) + "\n")
+        print(f"wrote {args.json}")
     return 0
 
 

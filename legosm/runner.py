@@ -42,6 +42,8 @@ class SlamResult:
     sensor: SensorSpec
     maps: object | None = None
     """:class:`legosm.maps.MapProducts` when maps are enabled."""
+    config: LegoSMConfig | None = None
+    """The resolved config the run used."""
 
 
 def _loops_csv(pipe) -> str:
@@ -123,7 +125,8 @@ def run_slam(source, out=None, config: LegoSMConfig | None = None, *, sensor: Se
         with atomic_dir(out, overwrite=overwrite) as tmp:
             write_slam_outputs(pipe, tmp, extra_config, maps)
     return SlamResult(out=out, trajectory=pipe.trajectory(), odometry=pipe.odometry(), loops=list(pipe.loops),
-                      timing=pipe.timing(), counters=dict(c), sensor=sensor, maps=maps)
+                      timing=pipe.timing(), counters=dict(c), sensor=sensor, maps=maps,
+                      config=pipe.config)
 
 
 def build_maps(keyframes, cfg, progress: bool = True):

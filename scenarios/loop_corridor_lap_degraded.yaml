@@ -19,3 +19,20 @@ lidar:
   dropout_prob: 0.3
 slam:
   loop_method: both
+
+# Pass thresholds, set 2026-12-15 from `legosm-bench regress --seeds 3` (seeds 0, 1, 2) by the fixed margins of
+# benchmarks/expect_from_regress.py (errors: worst x 1.25; scores: worst - 0.03; false loops and ghosts: worst).
+# Measured median / worst: ate_rmse_m 0.5782 / 2.975, ate_max_m 0.8918 / 10.67, end_drift_m 0.2971 / 19.27,
+#   loops_false 0 / 0, dynamic_ghost_cells 0 / 0, grid_iou 0.09287 / 0.08507,
+#   grid_precision 0.6019 / 0.4146, grid_recall 0.5606 / 0.3552,
+#   static_obstacle_recall 0.5606 / 0.3552.
+expect:
+  ate_rmse_m: {max: 3.8}
+  ate_max_m: {max: 14}
+  end_drift_m: {max: 25}
+  loops_false: {max: 0}
+  dynamic_ghost_cells: {max: 0}
+  grid_iou: {min: 0.05}
+  grid_precision: {min: 0.38}
+  grid_recall: {min: 0.32}
+  static_obstacle_recall: {min: 0.32}

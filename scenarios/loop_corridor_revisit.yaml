@@ -14,3 +14,22 @@ lidar:
   model: vlp16
 slam:
   loop_method: both
+
+# Pass thresholds, set 2026-12-15 from `legosm-bench regress --seeds 3` (seeds 0, 1, 2) by the fixed margins of
+# benchmarks/expect_from_regress.py (errors: worst x 1.25; scores: worst - 0.03; false loops and ghosts: worst).
+# Measured median / worst: ate_rmse_m 0.03526 / 0.08792, ate_max_m 0.1613 / 0.2544, end_drift_m 0.188 / 0.2435,
+#   loops_false 0 / 0, dynamic_ghost_cells 0 / 0, loops_true 62 / 61, loop_recall 1 / 1,
+#   grid_iou 0.4667 / 0.2309, grid_precision 0.9999 / 0.8094,
+#   grid_recall 0.9127 / 0.7729, static_obstacle_recall 0.9127 / 0.7729.
+expect:
+  ate_rmse_m: {max: 0.11}
+  ate_max_m: {max: 0.32}
+  end_drift_m: {max: 0.31}
+  loops_false: {max: 0}
+  dynamic_ghost_cells: {max: 0}
+  loops_true: {min: 1}
+  loop_recall: {min: 0.9}
+  grid_iou: {min: 0.2}
+  grid_precision: {min: 0.77}
+  grid_recall: {min: 0.74}
+  static_obstacle_recall: {min: 0.74}

@@ -19,3 +19,22 @@ pedestrians:
     mode: back_and_forth
 slam:
   loop_method: both
+
+# Pass thresholds, set 2026-12-15 from `legosm-bench regress --seeds 3` (seeds 0, 1, 2) by the fixed margins of
+# benchmarks/expect_from_regress.py (errors: worst x 1.25; scores: worst - 0.03; false loops and ghosts: worst).
+# Measured median / worst: ate_rmse_m 0.08574 / 0.3052, ate_max_m 0.3314 / 0.6482, end_drift_m 0.1724 / 0.3677,
+#   loops_false 0 / 0, dynamic_ghost_cells 0 / 0, loops_true 11 / 9,
+#   loop_recall 0.5 / 0.5, grid_iou 0.809 / 0.7498, grid_precision 0.9557 / 0.9012,
+#   grid_recall 0.9956 / 0.9474, static_obstacle_recall 0.8916 / 0.4048.
+expect:
+  ate_rmse_m: {max: 0.39}
+  ate_max_m: {max: 0.82}
+  end_drift_m: {max: 0.46}
+  loops_false: {max: 0}
+  dynamic_ghost_cells: {max: 0}
+  loops_true: {min: 1}
+  loop_recall: {min: 0.4}
+  grid_iou: {min: 0.71}
+  grid_precision: {min: 0.87}
+  grid_recall: {min: 0.91}
+  static_obstacle_recall: {min: 0.37}

@@ -15,3 +15,21 @@ pedestrians:
     mode: back_and_forth
 slam:
   loop_method: both
+
+# Pass thresholds, set 2026-12-15 from `legosm-bench regress --seeds 3` (seeds 0, 1, 2) by the fixed margins of
+# benchmarks/expect_from_regress.py (errors: worst x 1.25; scores: worst - 0.03; false loops and ghosts: worst).
+# Measured median / worst: ate_rmse_m 0.7981 / 1.652, ate_max_m 1.184 / 2.312, end_drift_m 2.143 / 4.176,
+#   loops_false 0 / 0, dynamic_ghost_cells 0 / 1, grid_iou 0.6555 / 0.6279,
+#   grid_precision 0.8369 / 0.8262, grid_recall 0.8251 / 0.7725.
+# Seeds 1 and 2 drift along the featureless middle of the corridor (ATE 1.65 and 0.80 m; seed 0 0.041 m):
+# a known weakness of the front end, so these bounds are loose; static_obstacle_recall has no bound (0.0 at seed 1).
+# The CI test (tests/integration/test_bench_short.py) holds seed 0 to its own measured values.
+expect:
+  ate_rmse_m: {max: 2.1}
+  ate_max_m: {max: 2.9}
+  end_drift_m: {max: 5.3}
+  loops_false: {max: 0}
+  dynamic_ghost_cells: {max: 1}
+  grid_iou: {min: 0.59}
+  grid_precision: {min: 0.79}
+  grid_recall: {min: 0.74}

@@ -1,13 +1,16 @@
 """``legosm-bench``: the simulation bench's command line.
 
-Commands: ``simulate`` (scenario -> sequence folder [+ ROS bag]), ``worlds`` (list bundled
-worlds), ``worlds truth NAME`` (truth grid, object boxes, loop pairs), ``train-segmatch``
-(SegMatch's random forest from simulated truth). Every known error is
+Commands: ``simulate`` (scenario -> sequence folder [+ ROS bag]), ``run`` (scenario -> simulate, SLAM,
+maps, truth, metrics, report; exit 1 when an ``expect`` threshold fails), ``regress`` (scenarios x seeds,
+median/worst checked), ``view`` (open a run's rerun recording), ``worlds`` (list bundled worlds),
+``worlds truth NAME`` (truth grid, object boxes, loop pairs), ``train-segmatch`` (SegMatch's random
+forest from simulated truth). Every known error is
 printed as one line ``legosm-bench: error: ...`` and exits 1.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -57,6 +60,112 @@ def _print_summary(scenario, s, rosbag):
     for k, v in rows:
         t.add_row(k, v)
     Console().print(t)
+
+
+def _console():
+    """A rich console; 160 columns when the output is not a terminal (logs, CI), so tables do not wrap."""
+    from rich.console import Console
+
+    return Console() if sys.stdout.isatty() else Console(width=160)
+
+
+def _print_run(res, console) -> None:
+    from rich.table import Table
+
+    from sim.bench import _fmt
+
+    m = res.metrics
+    t = Table(title=f"bench run {m.get('scenario')} seed {m.get('seed')}: {res.out}")
+    peers = list(m.get("peers") or {})
+    for c in ("metric", "LegoSM", *peers):
+        t.add_column(c, justify="left" if c == "metric" else "right")
+    keys = ("ate_rmse_m", "ate_max_m", "ate_rmse_unaligned_m", "rpe_trans_rmse_m", "rpe_rot_rmse_deg",
+            "length_deviation_m", "end_drift_m", "loops_accepted", "loops_false", "loop_recall", "grid_iou",
+            "grid_precision", "grid_recall", "dynamic_ghost_cells", "static_obstacle_recall", "bytes_grid",
+            "scans_per_s", "sim_realtime_factor")
+    for k in keys:
+        t.add_row(k, _fmt(m.get(k)), *(_fmt(m["peers"][p].get(k)) for p in peers))
+    console.print(t)
+    for c in res.checks:
+        console.print(("[green]pass[/] " if c.passed else "[red]FAIL[/] ") + c.line())
+    if not res.checks:
+        console.print("no expect thresholds in this scenario")
+
+
+def _cmd_run(args) -> int:
+    from sim.bench import run_bench
+
+    console = _console()
+    res = run_bench(args.scenario, args.out, seed=args.seed, rerun=args.rerun, peers=args.peer or (),
+                    progress=not args.quiet, overwrite=args.force)
+    _print_run(res, console)
+    failed = [c for c in res.checks if not c.passed]
+    for c in failed:
+        print(f"{PROG}: expect failed: {c.line()}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        if "," in text:
+            seeds = [int(x) for x in text.split(",") if x.strip()]
+        else:
+            seeds = list(range(int(text)))
+    except ValueError:
+        raise LegosmError(f"--seeds: expected a count (3) or a list (0,1,2), got {text!r}") from None
+    if not seeds or min(seeds) < 0:
+        raise LegosmError(f"--seeds: need at least one non-negative seed, got {text!r}")
+    return seeds
+
+
+def _default_scenarios() -> list[Path]:
+    from sim.scenario import load_scenario
+
+    found = [p for p in sorted(Path("scenarios").glob("*.yaml")) if load_scenario(p).expect]
+    if not found:
+        raise LegosmError("no scenarios given and none with expect thresholds in ./scenarios")
+    return found
+
+
+def _cmd_regress(args) -> int:
+    from rich.table import Table
+
+    from sim.bench import _fmt
+    from sim.regress import regress
+
+    console = _console()
+    scenarios = [Path(p) for p in args.scenarios] or _default_scenarios()
+    res = regress(scenarios, _seeds(args.seeds), args.out, jobs=args.jobs, progress=not args.quiet)
+    t = Table(title=f"regression over seeds {args.seeds}: {res.out}/summary.md")
+    for c in ("scenario", "metric", "median", "worst", "bound", "result"):
+        t.add_column(c, justify="left" if c in ("scenario", "metric", "bound") else "right")
+    for name, s in res.scenarios.items():
+        checks = {c["metric"]: c for c in s["checks"]}
+        for k, st in s["metrics"].items():
+            c = checks.get(k)
+            t.add_row(name, k, _fmt(st["median"]), _fmt(st["worst"]), f"{c['bound']} ({c['over']})" if c else "",
+                      ("[green]pass[/]" if c["passed"] else "[red]FAIL[/]") if c else "")
+        for seed in s.get("errors") or {}:
+            t.add_row(name, f"seed {seed}", "[red]run failed[/]", "", "(see below)", "[red]FAIL[/]")
+    console.print(t)
+    for name, s in res.scenarios.items():
+        for c in s["checks"]:
+            if not c["passed"]:
+                v = "missing" if c["value"] is None else _fmt(c["value"])
+                print(f"{PROG}: expect failed: {name}: {c['metric']} = {v} ({c['over']} over seeds), "
+                      f"bound {c['bound']}", file=sys.stderr)
+        for seed, err in (s.get("errors") or {}).items():
+            print(f"{PROG}: run failed: {name} seed {seed}: {err}", file=sys.stderr)
+    return 0 if res.passed else 1
+
+
+def _cmd_view(args) -> int:
+    from sim.recording import open_viewer
+
+    cmd = open_viewer(args.run, dry_run=args.print_command)
+    if args.print_command:
+        print(" ".join(map(str, cmd)))
+    return 0
 
 
 def _cmd_worlds(args) -> int:
@@ -164,6 +273,41 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--force", action="store_true", help="replace an existing output folder")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_simulate)
+
+    r = sub.add_parser("run", help="simulate, SLAM, map, score against truth, report; exit 1 if an expect fails",
+                       description="Run SCENARIO end to end into OUT: the sequence, every SLAM output, truth grid, "
+                                   "metrics.json, report.md with trajectory.png, errors.png and grid.png (and run.rrd "
+                                   "with --rerun). Exits 1 when a threshold of the scenario's expect fails, naming "
+                                   "it. Example: legosm-bench run scenarios/narrow_corridor_short.yaml --out runs/nc")
+    r.add_argument("scenario", help="scenario YAML file")
+    r.add_argument("--out", required=True, help="output run folder (written atomically)")
+    r.add_argument("--seed", type=int, help="seed (overrides the scenario's)")
+    r.add_argument("--rerun", action="store_true", help="also write run.rrd for the rerun viewer")
+    r.add_argument("--peer", action="append", choices=("kiss-icp",),
+                   help="also run this odometry on the same scans and add its metrics as a column")
+    r.add_argument("--force", action="store_true", help="replace an existing output folder")
+    r.add_argument("--quiet", action="store_true", help="no progress display")
+    r.set_defaults(func=_cmd_run)
+
+    g = sub.add_parser("regress", help="bench-run scenarios x seeds in parallel; median/worst against expect",
+                       description="Run every SCENARIO (default: the ./scenarios files with expect thresholds) for "
+                                   "every seed in parallel processes, combine each metric over the seeds (median, "
+                                   "worst) and check the expect thresholds on the statistic they name. Writes "
+                                   "OUT/<scenario>/seed<k>/ runs, OUT/summary.json and OUT/summary.md; exits 1 on "
+                                   "any failure. Example: legosm-bench regress scenarios/loop_corridor_short.yaml "
+                                   "--seeds 3 --jobs 2 --out runs/regress")
+    g.add_argument("scenarios", nargs="*", help="scenario YAML files")
+    g.add_argument("--seeds", default="3", help="a count (3 = seeds 0,1,2) or a list (0,4,7); default 3")
+    g.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2)), help="parallel runs (default: cores)")
+    g.add_argument("--out", required=True, help="output folder")
+    g.add_argument("--quiet", action="store_true", help="no progress display")
+    g.set_defaults(func=_cmd_regress)
+
+    v = sub.add_parser("view", help="open a bench run's rerun recording (run.rrd) in the rerun viewer",
+                       description="Open OUT/run.rrd (written by legosm-bench run --rerun) in the rerun viewer.")
+    v.add_argument("run", help="bench run folder or .rrd file")
+    v.add_argument("--print-command", action="store_true", help="print the viewer command instead of running it")
+    v.set_defaults(func=_cmd_view)
 
     w = sub.add_parser("worlds", help="list the bundled worlds; 'worlds truth NAME' writes their ground truth",
                        description="List the bundled worlds with their sizes, geom and face counts and routes.")

@@ -11,8 +11,9 @@ when this test was written (2026-12-15) plus a small margin, never loosened to p
 | mine_roadway_short | 0.016 m | 0.17 m | 38.01 / 38.04 m | 0.03 m, 0.22 m, 1 % |
 
 (First measured 0.066 m / 0.32 m and 0.018 m / 0.16 m; re-measured after the grazing-beam and
-degeneracy changes of issue 6, and the loop corridor's bounds tightened from 0.09 m / 0.40 m.) The narrow corridor (ATE 0.041 m since those changes,
-3.8 m before) is checked in test_maps_short.py, which simulates it anyway.
+degeneracy changes of issue 6, and the loop corridor's bounds tightened from 0.09 m / 0.40 m.) The loop
+corridor and the narrow corridor also run through the whole bench, with loop closure and maps, in
+test_bench_short.py against their scenario's ``expect``; here the loop corridor checks the front end alone.
 """
 from pathlib import Path
 

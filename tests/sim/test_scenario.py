@@ -150,8 +150,12 @@ def test_models_are_frozen_and_strict():
 
 
 def test_metric_keys_constant():
-    assert len(METRIC_KEYS) == len(set(METRIC_KEYS)) == 26
-    assert {"ate_rmse_m", "loop_recall", "bytes_grid", "sim_realtime_factor"} <= set(METRIC_KEYS)
+    arch6 = ("ate_rmse_m ate_mean_m ate_max_m ate_std_m ate_rmse_unaligned_m rpe_trans_rmse_m rpe_rot_rmse_deg "
+             "length_est_m length_gt_m length_deviation_m end_drift_m end_drift_deg loops_accepted loops_true "
+             "loops_false loop_recall scans_per_s sim_realtime_factor grid_iou grid_precision grid_recall "
+             "dynamic_ghost_cells static_obstacle_recall bytes_pcd bytes_octomap bytes_grid").split()
+    assert len(METRIC_KEYS) == len(set(METRIC_KEYS))
+    assert set(arch6) <= set(METRIC_KEYS)  # every key of ARCHITECTURE §6 may carry a threshold
     s = scenario_from_dict({"world": "alpha", "duration_s": 1, "expect": {k: {"max": 1} for k in METRIC_KEYS}})
     assert tuple(s.expect) == METRIC_KEYS
 

@@ -1,0 +1,408 @@
+"""One bench run end to end: simulate -> SLAM -> map products -> truth -> metrics -> report (ARCHITECTURE §6).
+
+``run_bench(scenario, OUT)`` writes the folder ``OUT`` (under a temporary name, renamed when complete):
+
+* everything of a ``legosm slam`` run (§5): trajectory.tum, odometry.tum, loops.csv, scans.csv, timing.json,
+  config.yaml, map.pcd, octomap.bt, grid.yaml/.pgm, map_keyframes.npz; the SLAM is anchored at the true
+  first pose (``--initial-pose gt``), so its outputs are in the world frame;
+* ``sequence/`` (the simulated scans), ``ground_truth.tum``, ``truth_grid.yaml/.pgm`` (the world's grid in the
+  map's height band and resolution), ``truth_loops.csv`` (scan pairs < 3 m and > 30 s apart);
+* ``metrics.json`` (flat, SI units; keys below), ``report.md`` with ``trajectory.png``, ``errors.png`` and
+  ``grid.png``; ``run.rrd`` with ``rerun``; ``peer_<name>.tum`` per peer.
+
+Metrics (see :func:`score_run`): the trajectory keys of
+:func:`legosm.metrics.trajectory.trajectory_metrics` (ATE after SE(3) Umeyama alignment as ``evo_ape -a``,
+unaligned ATE, RPE over 1 scan, lengths, end drift, return-to-start components, KITTI protocol);
+``odometry_ate_rmse_m``; the loop scores of :func:`legosm.metrics.loops.score_loops`; ``scans_per_s``
+(SLAM, one process) and ``sim_realtime_factor``; the map scores of :mod:`sim.map_scoring` for the map rebuilt
+from the run's map keyframes after the trajectory's SE(3) alignment (the transform comes from the
+trajectory, never the map: ``grid_iou grid_precision grid_recall grid_f1 dynamic_ghost_cells
+static_obstacle_recall`` and ``dimensions``), the same for the map as built (``*_as_built``), and
+``bytes_pcd bytes_octomap bytes_grid``. A product the run did not make (maps disabled, no revisit to
+recall) is ``null``, never invented; a threshold on a ``null`` metric fails.
+
+``expect`` thresholds of the scenario are checked with :func:`check_expect`; ``legosm-bench run`` exits 1
+when one fails, naming the metric, its value and the bound.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from legosm.errors import LegosmError
+
+__all__ = ["Check", "BenchResult", "run_bench", "score_run", "check_expect", "METRICS_FILE"]
+
+METRICS_FILE = "metrics.json"
+ALIGNMENT_NOTE = "SE(3) Umeyama alignment of the trajectory onto the truth, as evo_ape -a"
+
+
+@dataclass(frozen=True)
+class Check:
+    """One ``expect`` threshold against one metric (``value``: the run's value, or the seeds' median/worst)."""
+
+    metric: str
+    over: str
+    value: float | None
+    bound: str
+    passed: bool
+    values: tuple = ()
+
+    def line(self) -> str:
+        v = "missing" if self.value is None else _fmt(self.value)
+        return f"{self.metric} = {v} ({self.over}), bound {self.bound}: {'pass' if self.passed else 'FAIL'}"
+
+
+@dataclass
+class BenchResult:
+    """A finished bench run: its folder, metrics and the scenario's checks."""
+
+    out: Path
+    metrics: dict
+    checks: list[Check] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v))
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    v = float(v)
+    if math.isnan(v):
+        return "nan"
+    if v != 0 and (abs(v) >= 1e5 or abs(v) < 1e-3):
+        return f"{v:.3g}"
+    return f"{v:.4g}" if abs(v) < 10 else f"{v:.1f}"
+
+
+def _signed(v) -> str:
+    return "—" if v is None else f"{v:+.3f}"
+
+
+def _clean(v):
+    """JSON-safe: numpy scalars to Python, NaN/inf to None."""
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, (np.bool_, bool)):
+        return bool(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return None if not math.isfinite(float(v)) else float(v)
+    return v
+
+
+# --- expect -------------------------------------------------------------------------------------------------------
+
+def _bound_text(th) -> str:
+    parts = []
+    if th.min is not None:
+        parts.append(f">= {_fmt(th.min)}")
+    if th.max is not None:
+        parts.append(f"<= {_fmt(th.max)}")
+    return " and ".join(parts)
+
+
+def _combined(th, vals: list[float]) -> float:
+    """The value a threshold judges: the median over runs, or the worst one (the one nearest failing)."""
+    if th.over == "median" or len(vals) == 1:
+        return float(np.median(vals))
+    if th.max is not None and th.min is None:
+        return max(vals)
+    if th.min is not None and th.max is None:
+        return min(vals)
+    # both bounds: the value furthest outside (or nearest to leaving) the band
+    mid = 0.5 * (th.min + th.max)
+    return max(vals, key=lambda v: abs(v - mid))
+
+
+def check_expect(expect: dict, runs: list[dict]) -> list[Check]:
+    """Check each threshold of ``expect`` (metric -> :class:`sim.scenario.Threshold`) over the metrics of ``runs``
+    (one dict per seed). A metric missing or null in any run fails."""
+    checks = []
+    for metric, th in expect.items():
+        raw = [r.get(metric) for r in runs]
+        if not raw or any(v is None or (isinstance(v, float) and math.isnan(v)) for v in raw):
+            checks.append(Check(metric, th.over, None, _bound_text(th), False, tuple(raw)))
+            continue
+        vals = [float(v) for v in raw]
+        checks.append(Check(metric, th.over, _combined(th, vals), _bound_text(th), bool(th.passes(vals)),
+                            tuple(vals)))
+    return checks
+
+
+# --- scoring ------------------------------------------------------------------------------------------------------
+
+def _loop_metrics(loops_csv: Path, gt) -> tuple[dict, np.ndarray, object]:
+    from legosm.io.loops import read_loops_csv
+    from legosm.metrics.loops import score_loops
+    from sim.truth import true_loop_pairs
+
+    loops = read_loops_csv(loops_csv)
+    pairs = true_loop_pairs(gt.stamps, gt.positions_xyz)
+    score = score_loops(loops, gt, pairs.query_scans)
+    return score.as_dict(), score.per_loop_true, (loops, pairs)
+
+
+def score_run(seq, slam_result, out: Path, sim_summary=None, truth=None) -> tuple[dict, dict]:
+    """(metrics.json dict, artefacts for the figures) of a finished SLAM run on a simulated sequence."""
+    from legosm.metrics.trajectory import ate, trajectory_metrics
+
+    gt, est = seq.ground_truth, slam_result.trajectory
+    if gt is None:
+        raise LegosmError(f"{seq.path}: the sequence has no ground_truth.tum: a bench run needs truth")
+    m: dict = {"alignment": ALIGNMENT_NOTE}
+    m.update(trajectory_metrics(gt, est))
+    m["odometry_ate_rmse_m"] = ate(gt, slam_result.odometry).rmse
+    loop_m, loop_true, (loops, pairs) = _loop_metrics(out / "loops.csv", gt)
+    m.update(loop_m)
+    m["truth_loop_pairs"] = len(pairs)
+    m["scans"] = len(seq)
+    m["scans_per_s"] = float(slam_result.timing.get("scans_per_s", 0.0))
+    m["sim_realtime_factor"] = float(sim_summary.realtime_factor) if sim_summary is not None else None
+    art = {"loops": loops, "loop_true": loop_true, "pairs": pairs}
+    m.update(_map_metrics(seq, slam_result, out, truth, art))
+    return m, art
+
+
+_MAP_KEYS = ("grid_iou", "grid_precision", "grid_recall", "grid_f1", "dynamic_ghost_cells", "static_obstacle_recall")
+
+
+def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
+    from legosm.maps import build_map_products
+    from sim.map_scoring import aligned_keyframes, map_truth, score_maps, storage_bytes
+
+    m = {k: None for k in _MAP_KEYS}
+    m.update({f"{k}_as_built": None for k in _MAP_KEYS})
+    m.update(storage_bytes(out))
+    m["dimensions"] = {}
+    products = slam_result.maps
+    if products is None:
+        return m
+    cfg = slam_result.config.maps
+    if truth is None:
+        truth = map_truth(seq, cfg.grid.band_m, cfg.grid.resolution_m, products.keyframes, cfg.max_range_m)
+    art["truth"] = truth
+    t0 = time.perf_counter()
+    kf, _ = aligned_keyframes(products.keyframes, slam_result.trajectory, seq.ground_truth)
+    aligned = build_map_products(kf, cfg)
+    s = score_maps(aligned, truth, cfg.grid.band_m)
+    built = score_maps(products, truth, cfg.grid.band_m)
+    m.update({k: s[k] for k in _MAP_KEYS})
+    m.update({f"{k}_as_built": built[k] for k in _MAP_KEYS})
+    m["dimensions"] = s["dimensions"]
+    m["map_build_s"] = float(sum(products.timing_s.values()))
+    m["map_score_s"] = time.perf_counter() - t0
+    art["aligned_grid"] = aligned.grid
+    art["map_xyz"] = products.map_xyz
+    return m
+
+
+# --- the run ------------------------------------------------------------------------------------------------------
+
+class _Phases:
+    """Prints one line per finished phase (the phases' own rich progress bars run in between)."""
+
+    def __init__(self, console, quiet: bool):
+        self.console, self.quiet, self.times = console, quiet, {}
+
+    def __call__(self, name: str, spinner: bool = True):
+        """A context timing phase ``name``; ``spinner=False`` for phases that show their own progress bar."""
+        import contextlib
+
+        @contextlib.contextmanager
+        def phase():
+            t0 = time.perf_counter()
+            status = None
+            if not self.quiet and spinner:
+                status = self.console.status(f"[bold]{name}[/] ...")
+                status.__enter__()
+            try:
+                yield
+            finally:
+                if status is not None:
+                    status.__exit__(None, None, None)
+            self.times[name] = time.perf_counter() - t0
+            if not self.quiet:
+                self.console.print(f"[green]✓[/] {name:<10} {self.times[name]:6.1f} s")
+        return phase()
+
+
+def _move_up(src: Path, dst: Path) -> None:
+    for p in src.iterdir():
+        os.rename(p, dst / p.name)
+    src.rmdir()
+
+
+def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool = False, peers=(),
+              progress: bool = True, overwrite: bool = False, console=None) -> BenchResult:
+    """Run ``scenario`` (a path or a :class:`sim.scenario.Scenario`) end to end into ``out``; see the module doc."""
+    from rich.console import Console
+
+    from legosm.config import LegoSMConfig
+    from legosm.io.atomic import atomic_dir, atomic_write_text
+    from legosm.io.mapserver import write_map_server
+    from legosm.io.sequence import SequenceReader
+    from legosm.io.tum import write_tum
+    from legosm.runner import run_slam
+    from sim.scenario import load_scenario
+    from sim.simulator import simulate
+
+    if not isinstance(scenario, (str, Path)):
+        sc = scenario if seed is None else scenario.model_copy(update={"seed": seed})
+    else:
+        sc = load_scenario(scenario, {"seed": seed} if seed is not None else None)
+    out = Path(out)
+    if os.path.lexists(out) and not overwrite:
+        raise LegosmError(f"output folder exists: {out} (use --force to replace it)")
+    console = console or Console(stderr=True)
+    phase = _Phases(console, quiet=not progress)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    wall0 = time.perf_counter()
+    with atomic_dir(out, overwrite=overwrite) as tmp:
+        with phase("simulate", spinner=False):
+            summary = simulate(sc, tmp / "sequence", progress=progress)
+        seq = SequenceReader(tmp / "sequence")
+        gt = seq.ground_truth
+        cfg = LegoSMConfig().with_overrides({"loop": {"method": sc.slam.loop_method}})
+        with phase("slam", spinner=False):
+            res = run_slam(seq, tmp / "slam", cfg, progress=progress, initial_pose=gt.poses[0],
+                           extra_config={"initial_pose": "ground truth (bench)", "scenario": sc.name,
+                                         "seed": sc.seed})
+            _move_up(tmp / "slam", tmp)
+        with phase("truth"):
+            write_tum(tmp / "ground_truth.tum", gt)
+            truth = None
+            if res.maps is not None:
+                from sim.map_scoring import map_truth
+
+                mc = cfg.maps
+                truth = map_truth(seq, mc.grid.band_m, mc.grid.resolution_m, res.maps.keyframes, mc.max_range_m)
+                write_map_server(truth.grid, tmp / "truth_grid.yaml")
+        with phase("metrics"):
+            metrics, art = score_run(seq, res, tmp, summary, truth)
+            atomic_write_text(tmp / "truth_loops.csv", art["pairs"].to_csv())
+            metrics.update({"scenario": sc.name, "world": sc.world, "seed": sc.seed,
+                            "sim_seconds": summary.sim_seconds, "loop_method": sc.slam.loop_method})
+        peer_rows = {}
+        for name in peers:
+            from legosm.metrics.trajectory import trajectory_metrics
+            from sim.peers import run_peer
+
+            with phase(name):
+                traj, sps = run_peer(name, seq, gt.poses[0])
+                write_tum(tmp / f"peer_{name}.tum", traj)
+                peer_rows[name] = {**trajectory_metrics(gt, traj), "scans_per_s": sps}
+                art.setdefault("peers", {})[name] = traj
+        if peer_rows:
+            metrics["peers"] = peer_rows
+        with phase("figures"):
+            figures = _figures(tmp, gt, res, art)
+        if rerun:
+            from sim.recording import write_recording
+
+            with phase("rerun"):
+                write_recording(tmp / "run.rrd", seq, res.trajectory, odometry=res.odometry, loops=art["loops"],
+                                loop_true=art["loop_true"], map_xyz=art.get("map_xyz"),
+                                grid=res.maps.grid if res.maps is not None else None,
+                                truth_grid=truth.grid if truth is not None else None)
+        checks = check_expect(sc.expect, [metrics])
+        metrics["phase_s"] = dict(phase.times)
+        metrics["wall_s"] = time.perf_counter() - wall0
+        metrics = _clean(metrics)
+        atomic_write_text(tmp / METRICS_FILE, json.dumps(metrics, indent=1) + "\n")
+        atomic_write_text(tmp / "report.md", report_md(sc, metrics, checks, figures))
+    result = BenchResult(out=out, metrics=metrics, checks=checks)
+    return result
+
+
+def _figures(out: Path, gt, res, art: dict) -> list[str]:
+    from sim.report_figures import plot_errors, plot_grid, plot_trajectory
+
+    truth = art.get("truth")
+    plot_trajectory(out / "trajectory.png", gt, res.trajectory, odom=res.odometry, loops=art["loops"],
+                    loop_true=art["loop_true"], peers=art.get("peers"),
+                    truth_grid=truth.grid if truth is not None else None)
+    plot_errors(out / "errors.png", gt, res.trajectory)
+    names = ["trajectory.png", "errors.png"]
+    if truth is not None:
+        plot_grid(out / "grid.png", art["aligned_grid"], truth.grid, visible=truth.visible, dynamic=truth.dynamic)
+        names.append("grid.png")
+    return names
+
+
+# --- report -------------------------------------------------------------------------------------------------------
+
+REPORT_ROWS = [
+    ("Trajectory (Tables 1-2)", ["ate_rmse_m", "ate_mean_m", "ate_median_m", "ate_std_m", "ate_min_m", "ate_max_m",
+                                 "ate_rmse_unaligned_m", "odometry_ate_rmse_m", "rpe_trans_rmse_m",
+                                 "rpe_rot_rmse_deg", "length_gt_m", "length_est_m", "length_deviation_m",
+                                 "kitti_trans_pct", "kitti_rot_deg_per_100m", "kitti_segments"]),
+    ("Return to start (Table 3)", ["end_drift_m", "end_drift_deg", "return_x_m", "return_y_m", "return_z_m",
+                                   "return_roll_deg", "return_pitch_deg", "return_yaw_deg"]),
+    ("Loop closure", ["loops_accepted", "loops_true", "loops_false", "loop_precision", "loop_recall",
+                      "loop_windows", "loop_error_max_m", "truth_loop_pairs"]),
+    ("Map (SE(3)-aligned / as built)", ["grid_iou", "grid_precision", "grid_recall", "grid_f1",
+                                        "dynamic_ghost_cells", "static_obstacle_recall"]),
+    ("Storage (Table 5) and speed", ["bytes_pcd", "bytes_octomap", "bytes_grid", "scans", "scans_per_s",
+                                     "sim_realtime_factor", "map_build_s"]),
+]
+
+
+def report_md(sc, metrics: dict, checks: list[Check], figures: list[str]) -> str:
+    """The run's report: verdict, metric tables (with peers as columns), Table 4 dimensions, figures."""
+    verdict = "PASS" if all(c.passed for c in checks) else "FAIL"
+    lines = [f"# Bench run: {sc.name} (seed {sc.seed})", "", sc.description or "", "",
+             f"World `{sc.world}`, loop method `{sc.slam.loop_method}`, {metrics.get('scans')} scans, "
+             f"{_fmt(metrics.get('sim_seconds'))} s simulated. Trajectory and map scores use the "
+             f"{ALIGNMENT_NOTE}; unaligned ATE and the `_as_built` map scores use the map as built, anchored at the "
+             "true first pose.", ""]
+    if checks:
+        lines += [f"## Verdict: {verdict}", "", "| metric | value | over | bound | result |", "|---|---|---|---|---|"]
+        lines += [f"| `{c.metric}` | {_fmt(c.value) if c.value is not None else 'missing'} | {c.over} | {c.bound} | "
+                  f"{'pass' if c.passed else '**FAIL**'} |" for c in checks]
+    else:
+        lines += ["## Verdict: no `expect` thresholds in this scenario"]
+    peers = metrics.get("peers") or {}
+    for title, keys in REPORT_ROWS:
+        head = ["metric", "LegoSM", *peers]
+        lines += ["", f"## {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for k in keys:
+            if k not in metrics and not any(k in p for p in peers.values()):
+                continue
+            v = _fmt(metrics.get(k))
+            if k in _MAP_KEYS:
+                v += f" / {_fmt(metrics.get(k + '_as_built'))}"
+            cells = [f"`{k}`", v, *(_fmt(p.get(k)) for p in peers.values())]
+            lines.append("| " + " | ".join(cells) + " |")
+    dims = metrics.get("dimensions") or {}
+    if dims:
+        lines += ["", "## Dimensions (Table 4, m)", "", "| object | true L | est L | err L | true W | est W | err W |",
+                  "|---|---|---|---|---|---|---|"]
+        for n, d in dims.items():
+            lines.append(f"| {n} | {_fmt(d['true_length_m'])} | {_fmt(d['length_m'])} | {_signed(d['length_error_m'])} "
+                         f"| {_fmt(d['true_width_m'])} | {_fmt(d['width_m'])} | {_signed(d['width_error_m'])} |")
+    lines += ["", "## Figures", ""]
+    captions = {"trajectory.png": "Top view: truth, estimate, odometry, accepted loops (green true, red false).",
+                "errors.png": "Translation error along the path after SE(3) alignment, and unaligned.",
+                "grid.png": "Built grid (SE(3)-aligned) over truth: agreement, misses, ghosts, dynamic ghosts."}
+    for f in figures:
+        lines += [f"![{f}]({f})", "", captions.get(f, ""), ""]
+    ph = metrics.get("phase_s") or {}
+    lines += ["## Timing", "", ", ".join(f"{k} {v:.1f} s" for k, v in ph.items()) + f"; total "
+              f"{_fmt(metrics.get('wall_s'))} s.", ""]
+    return "\n".join(lines)

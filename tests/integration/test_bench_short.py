@@ -1,0 +1,154 @@
+"""The CI-short regression subset: `legosm-bench run` on the loop corridor and the narrow corridor with a pedestrian.
+
+Each scenario (seed 0, <= 60 s simulated) runs end to end through the bench (simulate -> SLAM with loop
+closure -> map products -> truth -> metrics -> report) and must pass its own ``expect`` thresholds: ATE,
+loop closures (``loop_corridor_return_short`` drives out round a corner and back, so LeGO-LOAM's radius
+search must close true loops and no false one), grid accuracy against the truth grid, dynamic ghosts and
+static-obstacle recall. Those thresholds live in the scenario files, set from measured runs with a small margin (see each
+file's header). This module also checks the contract of the run folder (ARCHITECTURE §6) and, on the
+narrow corridor (paper Scene 3), the map products in detail.
+
+Narrow corridor, measured when the map tests were written (2026-12-15): ATE 0.041 m; grid IoU 0.791,
+precision 0.953, recall 0.929; ghost cells 0 (273 with SOR and clearing off); static-obstacle recall 0.976;
+Table 4 errors (length, width): corridor -0.092 / -0.003 m, A -0.041 / +0.002 m, B -0.019 / -0.002 m,
+C +0.008 / -0.001 m. Where the goal of issue 6 is met the test asserts the goal (no ghosts, widths within
+0.02 m, B and C lengths within 0.02 m); where it is not, the measured value with a small margin, and says
+so (recall 0.976 < 0.98; the A and corridor lengths carry the SLAM's along-corridor error: with true poses
+every dimension is within 3 mm).
+"""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+ARCH6_FILES = ("trajectory.tum", "odometry.tum", "loops.csv", "map.pcd", "octomap.bt", "grid.yaml", "grid.pgm",
+               "timing.json", "config.yaml", "sequence/sequence.yaml", "ground_truth.tum", "truth_grid.yaml",
+               "truth_grid.pgm", "metrics.json", "report.md", "trajectory.png", "errors.png", "grid.png")
+ARCH6_KEYS = ("ate_rmse_m ate_mean_m ate_max_m ate_std_m ate_rmse_unaligned_m rpe_trans_rmse_m rpe_rot_rmse_deg "
+              "length_est_m length_gt_m length_deviation_m end_drift_m end_drift_deg loops_accepted loops_true "
+              "loops_false loop_recall scans_per_s sim_realtime_factor grid_iou grid_precision grid_recall "
+              "dynamic_ghost_cells static_obstacle_recall bytes_pcd bytes_octomap bytes_grid dimensions").split()
+
+
+def _bench(tmp_path_factory, name):
+    from sim.bench import run_bench
+
+    out = tmp_path_factory.mktemp(name) / "run"
+    return run_bench(ROOT / "scenarios" / f"{name}.yaml", out, progress=False)
+
+
+@pytest.fixture(scope="module")
+def corridor(tmp_path_factory):
+    return _bench(tmp_path_factory, "narrow_corridor_short")
+
+
+@pytest.fixture(scope="module")
+def loop(tmp_path_factory):
+    return _bench(tmp_path_factory, "loop_corridor_return_short")
+
+
+def _verdict(res):
+    return "; ".join(c.line() for c in res.checks)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_narrow_corridor_short")
+def test_narrow_corridor_passes_its_thresholds(corridor):
+    names = {c.metric for c in corridor.checks}
+    assert {"ate_rmse_m", "loops_false", "grid_iou", "grid_precision", "grid_recall", "dynamic_ghost_cells"} <= names
+    assert corridor.passed, _verdict(corridor)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_loop_corridor_return_short")
+def test_loop_corridor_passes_its_thresholds(loop):
+    names = {c.metric for c in loop.checks}
+    assert {"ate_rmse_m", "loops_true", "loops_false", "loop_recall", "grid_iou", "grid_precision",
+            "grid_recall"} <= names
+    assert loop.passed, _verdict(loop)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_loop_corridor_return_short")
+def test_run_folder_has_every_file_and_key(loop):
+    from matplotlib.image import imread
+
+    out = loop.out
+    for f in ARCH6_FILES:
+        assert (out / f).is_file() and (out / f).stat().st_size > 0, f
+    m = json.loads((out / "metrics.json").read_text())
+    assert set(ARCH6_KEYS) <= set(m), set(ARCH6_KEYS) - set(m)
+    for f in ("trajectory.png", "errors.png", "grid.png"):
+        assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        img = imread(out / f)
+        assert img.shape[0] > 200 and img.shape[1] > 200 and img.std() > 0.01, f
+    report = (out / "report.md").read_text()
+    for f in ("trajectory.png", "errors.png", "grid.png"):
+        assert f"({f})" in report
+    assert m["length_gt_m"] > 30 and m["scans"] > 500 and m["truth_loop_pairs"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_narrow_corridor_short")
+def test_every_map_product_is_written_and_readable(corridor):
+    from legosm.io.mapserver import read_map_server
+    from legosm.io.pcd import read_pcd
+    from legosm.maps.octomap import read_bt
+
+    out = corridor.out
+    assert len(read_pcd(out / "map.pcd")) > 10_000
+    tree = read_bt(out / "octomap.bt")
+    assert tree.getNumLeafNodes() > 0 and abs(tree.getResolution() - 0.05) < 1e-9
+    grid, truth = read_map_server(out / "grid.yaml"), read_map_server(out / "truth_grid.yaml")
+    assert grid.resolution == truth.resolution == 0.05
+    cells = (grid.origin_xy - truth.origin_xy) / 0.05
+    assert np.allclose(cells, np.round(cells), atol=1e-6)  # one lattice: the grids overlay by whole cells
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_narrow_corridor_short")
+def test_pedestrian_leaves_no_ghost_and_static_obstacles_stay(corridor):
+    from legosm.config import LegoSMConfig
+    from legosm.io.sequence import SequenceReader
+    from legosm.io.tum import read_tum
+    from legosm.maps import MapKeyframes
+    from sim.map_scoring import aligned_keyframes, map_truth, score_map_variants
+
+    m, out = corridor.metrics, corridor.out
+    summary = {k: m[k] for k in ("ate_rmse_m", "grid_iou", "grid_precision", "grid_recall", "dynamic_ghost_cells",
+                                 "static_obstacle_recall")}
+    assert m["ate_rmse_m"] < 0.07, summary
+    assert m["dynamic_ghost_cells"] == 0, summary
+    assert m["static_obstacle_recall"] >= 0.97, summary  # goal 0.98 not met: measured 0.976
+    assert m["grid_precision"] >= 0.93 and m["grid_recall"] >= 0.91 and m["grid_iou"] >= 0.75, summary
+    # without SOR and free-space clearing the same keyframes leave the pedestrian in the grid
+    seq, cfg = SequenceReader(out / "sequence"), LegoSMConfig().maps
+    kf = MapKeyframes.load(out / "map_keyframes.npz")
+    truth = map_truth(seq, cfg.grid.band_m, cfg.grid.resolution_m, kf, cfg.max_range_m)
+    kf, _ = aligned_keyframes(kf, read_tum(out / "trajectory.tum"), seq.ground_truth)
+    neither = score_map_variants(kf, cfg, truth, ["neither"])["neither"]
+    assert neither["dynamic_ghost_cells"] > 0, neither
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_narrow_corridor_short")
+def test_table4_dimensions_from_the_built_map(corridor):
+    dims = corridor.metrics["dimensions"]
+    assert set(dims) == {"corridor", "obstacle_A", "obstacle_B", "obstacle_C"}
+    errors = {n: (round(d["length_error_m"], 4), round(d["width_error_m"], 4)) for n, d in dims.items()}
+    for n in dims:
+        assert abs(dims[n]["width_error_m"]) <= 0.02, errors
+    for n in ("obstacle_B", "obstacle_C"):
+        assert abs(dims[n]["length_error_m"]) <= 0.02, errors
+    assert abs(dims["obstacle_A"]["length_error_m"]) <= 0.05, errors  # goal 0.02 not met: measured -0.041
+    assert abs(dims["corridor"]["length_error_m"]) <= 0.12, errors  # 0.2 % SLAM scale error: measured -0.092
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_narrow_corridor_short")
+def test_table5_storage(corridor):
+    m = corridor.metrics
+    assert m["bytes_octomap"] < m["bytes_pcd"] and m["bytes_grid"] < m["bytes_octomap"], m

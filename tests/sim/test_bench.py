@@ -1,0 +1,109 @@
+"""The bench run and regressions on a tiny scenario: files, keys, verdicts, exit codes, determinism."""
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sim.bench import check_expect
+from sim.cli import main
+from sim.scenario import Threshold
+
+# The static crawler in the calibration room, 1.5 s: every phase of a bench run in a few seconds.
+TINY = {"description": "tiny bench check", "world": "calibration_room", "seed": 0, "duration_s": 1.5,
+        "robot": {"start": {"x": 0.0, "y": 0.0, "yaw_deg": 0.0}}, "lidar": {"model": "vlp16"},
+        "slam": {"loop_method": "none"}}
+
+
+def _scenario(tmp_path: Path, expect: dict, name: str = "tiny") -> Path:
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(yaml.safe_dump({**TINY, "expect": expect}))
+    return p
+
+
+def test_check_expect_median_and_worst():
+    runs = [{"ate_rmse_m": v, "loop_recall": r} for v, r in ((0.1, 0.9), (0.2, 0.5), (0.5, 1.0))]
+    c_med, c_worst, c_rec = check_expect({"ate_rmse_m": Threshold(max=0.3, over="median"),
+                                          "loop_recall": Threshold(min=0.6)} | {"x": Threshold(max=1.0)}, runs)[:3]
+    assert c_med.passed and c_med.value == pytest.approx(0.2)
+    assert not c_worst.passed and c_worst.value == pytest.approx(0.5)  # worst recall is the smallest
+    assert not c_rec.passed and c_rec.value is None  # a missing metric fails
+
+
+def test_run_fails_on_an_impossible_threshold_and_names_it(tmp_path, capsys):
+    sc = _scenario(tmp_path, {"length_gt_m": {"min": 1000.0}, "ate_rmse_m": {"max": 1.0}})
+    out = tmp_path / "run"
+    assert main(["run", str(sc), "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "expect failed: length_gt_m" in err and ">= 1000" in err
+    assert "ate_rmse_m" not in err  # the passing threshold is not reported as failed
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["length_gt_m"] < 1.0 and m["scenario"] == "tiny"
+    report = (out / "report.md").read_text()
+    assert "Verdict: FAIL" in report and "`length_gt_m`" in report
+    # the folder is complete and replaced only with --force
+    assert main(["run", str(sc), "--out", str(out), "--quiet"]) == 1
+    assert "output folder exists" in capsys.readouterr().err
+
+
+def test_regress_exits_1_naming_the_metric_and_is_deterministic(tmp_path, capsys):
+    tight = _scenario(tmp_path, {"length_gt_m": {"min": 1000.0, "over": "median"}}, "tight")
+    loose = _scenario(tmp_path, {"ate_rmse_m": {"max": 1.0}}, "loose")
+    out = tmp_path / "reg"
+    assert main(["regress", str(tight), str(loose), "--seeds", "0,1", "--jobs", "1", "--out", str(out),
+                 "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "tight: length_gt_m" in err and "median over seeds" in err and "loose" not in err
+    s = json.loads((out / "summary.json").read_text())
+    assert not s["passed"] and s["scenarios"]["loose"]["passed"] and not s["scenarios"]["tight"]["passed"]
+    assert (out / "summary.md").read_text().startswith("# Regression: FAIL")
+    for seed in (0, 1):
+        assert (out / "tight" / f"seed{seed}" / "metrics.json").is_file()
+    first = s["scenarios"]["loose"]["metrics"]["ate_rmse_m"]["values"]
+    assert main(["regress", str(loose), "--seeds", "0,1", "--jobs", "2", "--out", str(tmp_path / "again"),
+                 "--quiet"]) == 0
+    again = json.loads((tmp_path / "again" / "summary.json").read_text())
+    assert again["scenarios"]["loose"]["metrics"]["ate_rmse_m"]["values"] == first
+
+
+def test_run_rejects_a_bad_scenario_in_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({**TINY, "world": "atlantis"}))
+    assert main(["run", str(bad), "--out", str(tmp_path / "x"), "--quiet"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.yaml" in err[0] and "atlantis" in err[0]
+    assert not (tmp_path / "x").exists()
+    assert main(["regress", str(bad), "--seeds", "1", "--out", str(tmp_path / "r"), "--quiet"]) == 1
+    assert "bad.yaml" in capsys.readouterr().err
+
+
+def test_run_with_rerun_and_a_peer(tmp_path, capsys):
+    sc = _scenario(tmp_path, {})
+    out = tmp_path / "run"
+    assert main(["run", str(sc), "--out", str(out), "--quiet", "--rerun", "--peer", "kiss-icp"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    peer = m["peers"]["kiss-icp"]
+    assert peer["ate_rmse_m"] is not None and peer["ate_rmse_m"] < 0.2 and peer["scans_per_s"] > 0
+    assert (out / "peer_kiss-icp.tum").is_file()
+    assert "| metric | LegoSM | kiss-icp |" in (out / "report.md").read_text()
+    assert (out / "run.rrd").stat().st_size > 10_000
+    assert main(["view", str(out), "--print-command"]) == 0
+    assert str(out / "run.rrd") in capsys.readouterr().out
+
+
+def test_view_needs_a_recording(tmp_path, capsys):
+    assert main(["view", str(tmp_path), "--print-command"]) == 1
+    assert "run.rrd" in capsys.readouterr().err
+
+
+def test_report_shows_missing_values_as_dashes():
+    from sim.bench import report_md
+    from sim.scenario import scenario_from_dict
+
+    sc = scenario_from_dict({**TINY, "expect": {"grid_iou": {"min": 0.5}}})
+    m = {"scans": 10, "sim_seconds": 1.0, "ate_rmse_m": 0.01, "grid_iou": None, "grid_iou_as_built": None,
+         "dimensions": {"A": {"true_length_m": 1.0, "length_m": None, "length_error_m": None, "true_width_m": 0.5,
+                              "width_m": 0.49, "width_error_m": -0.01}}}
+    text = report_md(sc, m, check_expect(sc.expect, [m]), [])
+    assert "Verdict: FAIL" in text and "| `grid_iou` | missing |" in text
+    assert "| A | 1 | — | — | 0.5 | 0.49 | -0.010 |" in text and "| `grid_iou` | — / — |\n" in text
