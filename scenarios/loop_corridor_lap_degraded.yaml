@@ -26,6 +26,8 @@ slam:
 #   loops_false 0 / 0, dynamic_ghost_cells 0 / 0, grid_iou 0.09287 / 0.08507,
 #   grid_precision 0.6019 / 0.4146, grid_recall 0.5606 / 0.3552,
 #   static_obstacle_recall 0.5606 / 0.3552.
+# Seed 1 finds no loop and ends 19 m off (ATE 2.98 m); seeds 0 and 2 close the lap (9 and 7 loops, all true,
+# ATE 0.58 and 0.27 m). So loops_true and loop_recall carry no bound yet: the worst seed has none.
 expect:
   ate_rmse_m: {max: 3.8}
   ate_max_m: {max: 14}
