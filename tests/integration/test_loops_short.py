@@ -1,9 +1,9 @@
 """LeGO-LOAM-SM loop closure on the CI-short loop corridor revisit, scored against the simulator's truth.
 
 ``scenarios/loop_corridor_revisit.yaml``: one and a half laps of the 40 x 25 m ring at 1.2 m/s (181 m,
-185 s simulated), seeded, so the scans are the same every run. They run with loop closure 'none',
-'euclidean' (LeGO-LOAM's candidates) and 'both' (LeGO-LOAM-SM: SegMatch + the radius search, the
-default). Loops are scored with ``legosm.metrics.loops`` (true = constraint within 0.5 m / 2 deg of truth).
+185 s simulated), seeded, so the scans are the same every run. They run with loop closure 'none'
+and 'both' (LeGO-LOAM-SM: SegMatch + LeGO-LOAM's radius search, the default; 'euclidean' alone was
+dropped from CI in issue 7 to keep it under 20 minutes: its loops are the radius-search loops of 'both'). Loops are scored with ``legosm.metrics.loops`` (true = constraint within 0.5 m / 2 deg of truth).
 
 Measured when written (2026-12-15, issue 5): ATE none 0.074 m, euclidean 0.075 m, both 0.072 m; both
 accepted 62 loops (51 euclidean, 11 segmatch), 0 false, recall 6/7 revisit windows. After issue 6's
@@ -35,7 +35,7 @@ def lap(tmp_path_factory):
     seq = SequenceReader(out / "sequence")
     gt = seq.ground_truth
     runs = {}
-    for method in ("none", "euclidean", "both"):
+    for method in ("none", "both"):
         res = run_slam(seq, out / method, LegoSMConfig().with_overrides({"loop": {"method": method},
                                                                          "maps": {"enabled": False}}),
                        progress=False)
@@ -56,10 +56,12 @@ def test_lego_loam_sm_closes_the_loop_without_false_loops(lap):
 
 def test_loop_closure_keeps_the_trajectory_accurate(lap):
     """Issue 5 measured both 0.072 < euclidean 0.075 < none 0.074 m here. Since issue 6's front-end changes the
-    1.5 laps barely drift (none 0.031, euclidean 0.033, both 0.033 m measured): there is nothing left for a loop
+    1.5 laps barely drift (none 0.031, euclidean 0.033, both 0.033 m measured; euclidean alone is no longer run): there is nothing left for a loop
     to correct, so the test now asserts what holds: loops never cost more than 5 mm of ATE and all stay right.
     The loop-closure gain is measured on drifting runs in benchmarks/bench_loops.py (README)."""
     ates = {m: lap[m][0].rmse for m in lap}
-    assert ates["both"] <= ates["none"] + 0.005 and ates["euclidean"] <= ates["none"] + 0.005, ates
+    assert ates["both"] <= ates["none"] + 0.005, ates
     assert ates["both"] < 0.04, ates
-    assert lap["euclidean"][2].false == 0, "the shared ICP check keeps LeGO-LOAM's loops right too"
+    _, loops, score = lap["both"]
+    radius = loops.method == "euclidean"
+    assert radius.any() and score.per_loop_true[radius].all(), "the shared ICP check keeps LeGO-LOAM's loops right"

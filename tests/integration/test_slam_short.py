@@ -12,8 +12,9 @@ when this test was written (2026-12-15) plus a small margin, never loosened to p
 
 (First measured 0.066 m / 0.32 m and 0.018 m / 0.16 m; re-measured after the grazing-beam and
 degeneracy changes of issue 6, and the loop corridor's bounds tightened from 0.09 m / 0.40 m.) The loop
-corridor and the narrow corridor also run through the whole bench, with loop closure and maps, in
-test_bench_short.py against their scenario's ``expect``; here the loop corridor checks the front end alone.
+corridor (its out-and-back variant) and the narrow corridor run through the whole bench, with loop closure
+and maps, in test_bench_short.py against their scenario's ``expect``; the loop corridor case was dropped
+here in issue 7 to keep CI under 20 minutes (its bounds are in scenarios/loop_corridor_short.yaml).
 """
 from pathlib import Path
 
@@ -27,7 +28,6 @@ from legosm.runner import run_slam
 ROOT = Path(__file__).resolve().parents[2]
 
 CASES = {
-    "loop_corridor_short": dict(ate_m=0.04, end_m=0.25, length_rel=0.01),
     "mine_roadway_short": dict(ate_m=0.03, end_m=0.22, length_rel=0.01),
 }
 
