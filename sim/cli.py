@@ -87,7 +87,7 @@ def _print_run(res, console) -> None:
         t.add_row(k, _fmt(m.get(k)), *(_fmt(m["peers"][p].get(k)) for p in peers))
     console.print(t)
     for c in res.checks:
-        console.print(("[green]pass[/] " if c.passed else "[red]FAIL[/] ") + c.line())
+        console.print(("[green]" if c.passed else "[red]") + c.line() + "[/]")
     if not res.checks:
         console.print("no expect thresholds in this scenario")
 
