@@ -10,7 +10,7 @@
 * ``metrics.json`` (flat, SI units; keys below), ``report.md`` with ``trajectory.png``, ``errors.png`` and
   ``grid.png``; ``run.rrd`` with ``rerun``; ``peer_<name>.tum`` per peer.
 
-Metrics (see :func:`score_run`): the trajectory keys of
+Metrics (see :func:`run_metrics`): the trajectory keys of
 :func:`legosm.metrics.trajectory.trajectory_metrics` (ATE after SE(3) Umeyama alignment as ``evo_ape -a``,
 unaligned ATE, RPE over 1 scan, lengths, end drift, return-to-start components, KITTI protocol);
 ``odometry_ate_rmse_m``; the loop scores of :func:`legosm.metrics.loops.score_loops`; ``scans_per_s``
@@ -37,7 +37,8 @@ import numpy as np
 
 from legosm.errors import LegosmError
 
-__all__ = ["Check", "BenchResult", "run_bench", "score_run", "check_expect", "METRICS_FILE"]
+__all__ = ["Check", "BenchResult", "run_bench", "run_metrics", "check_expect", "report_md", "fmt_value", "json_safe",
+           "METRICS_FILE"]
 
 METRICS_FILE = "metrics.json"
 ALIGNMENT_NOTE = "SE(3) Umeyama alignment of the trajectory onto the truth, as evo_ape -a"
@@ -55,7 +56,7 @@ class Check:
     values: tuple = ()
 
     def line(self) -> str:
-        v = "missing" if self.value is None else _fmt(self.value)
+        v = "missing" if self.value is None else fmt_value(self.value)
         return f"{self.metric} = {v} ({self.over}), bound {self.bound}: {'pass' if self.passed else 'FAIL'}"
 
 
@@ -72,7 +73,8 @@ class BenchResult:
         return all(c.passed for c in self.checks)
 
 
-def _fmt(v) -> str:
+def fmt_value(v) -> str:
+    """A metric value for tables: ints as is, floats to 4 significant digits, None as a dash."""
     if v is None:
         return "—"
     if isinstance(v, (bool, np.bool_)):
@@ -91,12 +93,12 @@ def _signed(v) -> str:
     return "—" if v is None else f"{v:+.3f}"
 
 
-def _clean(v):
+def json_safe(v):
     """JSON-safe: numpy scalars to Python, NaN/inf to None."""
     if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
+        return {k: json_safe(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
+        return [json_safe(x) for x in v]
     if isinstance(v, (np.bool_, bool)):
         return bool(v)
     if isinstance(v, (np.integer,)):
@@ -111,23 +113,10 @@ def _clean(v):
 def _bound_text(th) -> str:
     parts = []
     if th.min is not None:
-        parts.append(f">= {_fmt(th.min)}")
+        parts.append(f">= {fmt_value(th.min)}")
     if th.max is not None:
-        parts.append(f"<= {_fmt(th.max)}")
+        parts.append(f"<= {fmt_value(th.max)}")
     return " and ".join(parts)
-
-
-def _combined(th, vals: list[float]) -> float:
-    """The value a threshold judges: the median over runs, or the worst one (the one nearest failing)."""
-    if th.over == "median" or len(vals) == 1:
-        return float(np.median(vals))
-    if th.max is not None and th.min is None:
-        return max(vals)
-    if th.min is not None and th.max is None:
-        return min(vals)
-    # both bounds: the value furthest outside (or nearest to leaving) the band
-    mid = 0.5 * (th.min + th.max)
-    return max(vals, key=lambda v: abs(v - mid))
 
 
 def check_expect(expect: dict, runs: list[dict]) -> list[Check]:
@@ -140,7 +129,7 @@ def check_expect(expect: dict, runs: list[dict]) -> list[Check]:
             checks.append(Check(metric, th.over, None, _bound_text(th), False, tuple(raw)))
             continue
         vals = [float(v) for v in raw]
-        checks.append(Check(metric, th.over, _combined(th, vals), _bound_text(th), bool(th.passes(vals)),
+        checks.append(Check(metric, th.over, th.judged(vals), _bound_text(th), bool(th.passes(vals)),
                             tuple(vals)))
     return checks
 
@@ -158,7 +147,7 @@ def _loop_metrics(loops_csv: Path, gt) -> tuple[dict, np.ndarray, object]:
     return score.as_dict(), score.per_loop_true, (loops, pairs)
 
 
-def score_run(seq, slam_result, out: Path, sim_summary=None, truth=None) -> tuple[dict, dict]:
+def run_metrics(seq, slam_result, out: Path, sim_summary=None, truth=None) -> tuple[dict, dict]:
     """(metrics.json dict, artefacts for the figures) of a finished SLAM run on a simulated sequence."""
     from legosm.metrics.trajectory import ate, trajectory_metrics
 
@@ -183,8 +172,7 @@ _MAP_KEYS = ("grid_iou", "grid_precision", "grid_recall", "grid_f1", "dynamic_gh
 
 
 def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
-    from legosm.maps import build_map_products
-    from sim.map_scoring import aligned_keyframes, map_truth, score_maps, storage_bytes
+    from sim.map_scoring import aligned_products, map_truth, score_maps, storage_bytes
 
     m = {k: None for k in _MAP_KEYS}
     m.update({f"{k}_as_built": None for k in _MAP_KEYS})
@@ -198,8 +186,7 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
         truth = map_truth(seq, cfg.grid.band_m, cfg.grid.resolution_m, products.keyframes, cfg.max_range_m)
     art["truth"] = truth
     t0 = time.perf_counter()
-    kf, _ = aligned_keyframes(products.keyframes, slam_result.trajectory, seq.ground_truth)
-    aligned = build_map_products(kf, cfg)
+    aligned = aligned_products(products.keyframes, slam_result.trajectory, seq.ground_truth, cfg)
     s = score_maps(aligned, truth, cfg.grid.band_m)
     built = score_maps(products, truth, cfg.grid.band_m)
     m.update({k: s[k] for k in _MAP_KEYS})
@@ -294,7 +281,7 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
                 truth = map_truth(seq, mc.grid.band_m, mc.grid.resolution_m, res.maps.keyframes, mc.max_range_m)
                 write_map_server(truth.grid, tmp / "truth_grid.yaml")
         with phase("metrics"):
-            metrics, art = score_run(seq, res, tmp, summary, truth)
+            metrics, art = run_metrics(seq, res, tmp, summary, truth)
             atomic_write_text(tmp / "truth_loops.csv", art["pairs"].to_csv())
             metrics.update({"scenario": sc.name, "world": sc.world, "seed": sc.seed,
                             "sim_seconds": summary.sim_seconds, "loop_method": sc.slam.loop_method})
@@ -323,7 +310,7 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
         checks = check_expect(sc.expect, [metrics])
         metrics["phase_s"] = dict(phase.times)
         metrics["wall_s"] = time.perf_counter() - wall0
-        metrics = _clean(metrics)
+        metrics = json_safe(metrics)
         atomic_write_text(tmp / METRICS_FILE, json.dumps(metrics, indent=1) + "\n")
         atomic_write_text(tmp / "report.md", report_md(sc, metrics, checks, figures))
     result = BenchResult(out=out, metrics=metrics, checks=checks)
@@ -368,12 +355,12 @@ def report_md(sc, metrics: dict, checks: list[Check], figures: list[str]) -> str
     verdict = "PASS" if all(c.passed for c in checks) else "FAIL"
     lines = [f"# Bench run: {sc.name} (seed {sc.seed})", "", sc.description or "", "",
              f"World `{sc.world}`, loop method `{sc.slam.loop_method}`, {metrics.get('scans')} scans, "
-             f"{_fmt(metrics.get('sim_seconds'))} s simulated. Trajectory and map scores use the "
+             f"{fmt_value(metrics.get('sim_seconds'))} s simulated. Trajectory and map scores use the "
              f"{ALIGNMENT_NOTE}; unaligned ATE and the `_as_built` map scores use the map as built, anchored at the "
              "true first pose.", ""]
     if checks:
         lines += [f"## Verdict: {verdict}", "", "| metric | value | over | bound | result |", "|---|---|---|---|---|"]
-        lines += [f"| `{c.metric}` | {_fmt(c.value) if c.value is not None else 'missing'} | {c.over} | {c.bound} | "
+        lines += [f"| `{c.metric}` | {'missing' if c.value is None else fmt_value(c.value)} | {c.over} | {c.bound} | "
                   f"{'pass' if c.passed else '**FAIL**'} |" for c in checks]
     else:
         lines += ["## Verdict: no `expect` thresholds in this scenario"]
@@ -384,18 +371,19 @@ def report_md(sc, metrics: dict, checks: list[Check], figures: list[str]) -> str
         for k in keys:
             if k not in metrics and not any(k in p for p in peers.values()):
                 continue
-            v = _fmt(metrics.get(k))
+            v = fmt_value(metrics.get(k))
             if k in _MAP_KEYS:
-                v += f" / {_fmt(metrics.get(k + '_as_built'))}"
-            cells = [f"`{k}`", v, *(_fmt(p.get(k)) for p in peers.values())]
+                v += f" / {fmt_value(metrics.get(k + '_as_built'))}"
+            cells = [f"`{k}`", v, *(fmt_value(p.get(k)) for p in peers.values())]
             lines.append("| " + " | ".join(cells) + " |")
     dims = metrics.get("dimensions") or {}
     if dims:
         lines += ["", "## Dimensions (Table 4, m)", "", "| object | true L | est L | err L | true W | est W | err W |",
                   "|---|---|---|---|---|---|---|"]
         for n, d in dims.items():
-            lines.append(f"| {n} | {_fmt(d['true_length_m'])} | {_fmt(d['length_m'])} | {_signed(d['length_error_m'])} "
-                         f"| {_fmt(d['true_width_m'])} | {_fmt(d['width_m'])} | {_signed(d['width_error_m'])} |")
+            cells = [n, fmt_value(d["true_length_m"]), fmt_value(d["length_m"]), _signed(d["length_error_m"]),
+                     fmt_value(d["true_width_m"]), fmt_value(d["width_m"]), _signed(d["width_error_m"])]
+            lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "## Figures", ""]
     captions = {"trajectory.png": "Top view: truth, estimate, odometry, accepted loops (green true, red false).",
                 "errors.png": "Translation error along the path after SE(3) alignment, and unaligned.",
@@ -404,5 +392,5 @@ def report_md(sc, metrics: dict, checks: list[Check], figures: list[str]) -> str
         lines += [f"![{f}]({f})", "", captions.get(f, ""), ""]
     ph = metrics.get("phase_s") or {}
     lines += ["## Timing", "", ", ".join(f"{k} {v:.1f} s" for k, v in ph.items()) + f"; total "
-              f"{_fmt(metrics.get('wall_s'))} s.", ""]
+              f"{fmt_value(metrics.get('wall_s'))} s.", ""]
     return "\n".join(lines)

@@ -72,7 +72,7 @@ def _console():
 def _print_run(res, console) -> None:
     from rich.table import Table
 
-    from sim.bench import _fmt
+    from sim.bench import fmt_value
 
     m = res.metrics
     t = Table(title=f"bench run {m.get('scenario')} seed {m.get('seed')}: {res.out}")
@@ -84,7 +84,7 @@ def _print_run(res, console) -> None:
             "grid_precision", "grid_recall", "dynamic_ghost_cells", "static_obstacle_recall", "bytes_grid",
             "scans_per_s", "sim_realtime_factor")
     for k in keys:
-        t.add_row(k, _fmt(m.get(k)), *(_fmt(m["peers"][p].get(k)) for p in peers))
+        t.add_row(k, fmt_value(m.get(k)), *(fmt_value(m["peers"][p].get(k)) for p in peers))
     console.print(t)
     for c in res.checks:
         console.print(("[green]" if c.passed else "[red]") + c.line() + "[/]")
@@ -130,7 +130,7 @@ def _default_scenarios() -> list[Path]:
 def _cmd_regress(args) -> int:
     from rich.table import Table
 
-    from sim.bench import _fmt
+    from sim.bench import fmt_value
     from sim.regress import regress
 
     console = _console()
@@ -143,7 +143,8 @@ def _cmd_regress(args) -> int:
         checks = {c["metric"]: c for c in s["checks"]}
         for k, st in s["metrics"].items():
             c = checks.get(k)
-            t.add_row(name, k, _fmt(st["median"]), _fmt(st["worst"]), f"{c['bound']} ({c['over']})" if c else "",
+            bound = f"{c['bound']} ({c['over']})" if c else ""
+            t.add_row(name, k, fmt_value(st["median"]), fmt_value(st["worst"]), bound,
                       ("[green]pass[/]" if c["passed"] else "[red]FAIL[/]") if c else "")
         for seed in s.get("errors") or {}:
             t.add_row(name, f"seed {seed}", "[red]run failed[/]", "", "(see below)", "[red]FAIL[/]")
@@ -151,7 +152,7 @@ def _cmd_regress(args) -> int:
     for name, s in res.scenarios.items():
         for c in s["checks"]:
             if not c["passed"]:
-                v = "missing" if c["value"] is None else _fmt(c["value"])
+                v = "missing" if c["value"] is None else fmt_value(c["value"])
                 print(f"{PROG}: expect failed: {name}: {c['metric']} = {v} ({c['over']} over seeds), "
                       f"bound {c['bound']}", file=sys.stderr)
         for seed, err in (s.get("errors") or {}).items():

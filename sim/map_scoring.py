@@ -31,7 +31,8 @@ from numba import njit
 from legosm.io.mapserver import OCCUPIED, OccupancyGrid
 
 __all__ = ["MapTruth", "map_truth", "pedestrian_cells", "obstacle_cells", "dimension_targets", "visible_cells",
-           "score_maps", "score_map_variants", "score_run", "aligned_keyframes", "storage_bytes", "VARIANTS"]
+           "score_maps", "score_map_variants", "score_run", "aligned_keyframes", "aligned_products", "storage_bytes",
+           "VARIANTS"]
 
 VARIANTS = {"sor+clearing": (True, True), "clearing only": (False, True), "sor only": (True, False),
             "neither": (False, False)}
@@ -203,6 +204,14 @@ def aligned_keyframes(keyframes, trajectory, ground_truth):
     return keyframes.with_poses(T @ keyframes.T_world_lidar), T
 
 
+def aligned_products(keyframes, trajectory, ground_truth, maps_cfg):
+    """The map products rebuilt from ``keyframes`` after the trajectory's SE(3) alignment
+    (:func:`aligned_keyframes`): the map scored "as ATE"."""
+    from legosm.maps import build_map_products
+
+    return build_map_products(aligned_keyframes(keyframes, trajectory, ground_truth)[0], maps_cfg)
+
+
 def score_run(sequence, keyframes, trajectory, maps_cfg, *, align: str = "se3", variants=None,
               truth: MapTruth | None = None, products=None) -> dict:
     """Scores of one run's map. ``align``: ``se3`` (the map rebuilt after the trajectory's Umeyama alignment, as
@@ -216,13 +225,12 @@ def score_run(sequence, keyframes, trajectory, maps_cfg, *, align: str = "se3", 
         truth = map_truth(sequence, maps_cfg.grid.band_m, maps_cfg.grid.resolution_m, keyframes,
                           maps_cfg.max_range_m)
     if align == "se3":
-        keyframes, _ = aligned_keyframes(keyframes, trajectory, sequence.ground_truth)
-        products = None
-    if products is None:
+        products = aligned_products(keyframes, trajectory, sequence.ground_truth, maps_cfg)
+    elif products is None:
         products = build_map_products(keyframes, maps_cfg)
     out = {"map_alignment": align, **score_maps(products, truth, maps_cfg.grid.band_m)}
     if variants:
-        out["variants"] = score_map_variants(keyframes, maps_cfg, truth, variants)
+        out["variants"] = score_map_variants(products.keyframes, maps_cfg, truth, variants)
     return out
 
 

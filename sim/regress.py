@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.bench import METRICS_FILE, Check, _clean, _fmt, check_expect
+from sim.bench import METRICS_FILE, Check, check_expect, fmt_value, json_safe
 
 __all__ = ["RegressResult", "regress", "SUMMARY_KEYS", "HIGHER_IS_BETTER"]
 
@@ -105,8 +105,8 @@ def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1
             for f in as_completed(futures):
                 name, seed, metrics, err = f.result()
                 results[(name, seed)] = (metrics, err)
-                bar.update(task, advance=1, last=f"{name} seed {seed}: " + ("error" if err else
-                                                                            f"ATE {_fmt(metrics['ate_rmse_m'])} m"))
+                done = "error" if err else f"ATE {fmt_value(metrics['ate_rmse_m'])} m"
+                bar.update(task, advance=1, last=f"{name} seed {seed}: {done}")
     finally:
         for k, v in saved.items():
             if v is None:
@@ -127,7 +127,8 @@ def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1
             "checks": [asdict(c) for c in checks],
             "passed": not errors and all(c.passed for c in checks)}
     passed = all(v["passed"] for v in summary.values())
-    doc = _clean({"passed": passed, "seeds": list(seeds), "wall_s": time.perf_counter() - t0, "scenarios": summary})
+    doc = json_safe({"passed": passed, "seeds": list(seeds), "wall_s": time.perf_counter() - t0,
+                     "scenarios": summary})
     atomic_write_text(out / "summary.json", json.dumps(doc, indent=1) + "\n")
     atomic_write_text(out / "summary.md", summary_md(doc))
     return RegressResult(out=out, scenarios=doc["scenarios"], passed=passed)
@@ -148,6 +149,6 @@ def summary_md(doc: dict) -> str:
             c = checks.get(k)
             bound = f"{c['bound']} ({c['over']})" if c else ""
             res = ("pass" if c["passed"] else "**FAIL**") if c else ""
-            lines.append(f"| `{k}` | {_fmt(st['median'])} | {_fmt(st['worst'])} | {bound} | {res} |")
+            lines.append(f"| `{k}` | {fmt_value(st['median'])} | {fmt_value(st['worst'])} | {bound} | {res} |")
         lines.append("")
     return "\n".join(lines)

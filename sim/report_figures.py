@@ -203,14 +203,6 @@ def plot_errors(path, gt: Trajectory, est: Trajectory) -> Path:
 
 # ----------------------------------------------------------------------------------------------- grid
 
-def _dilate(mask: np.ndarray, cells: int) -> np.ndarray:
-    from scipy import ndimage
-
-    if cells <= 0:
-        return mask
-    return ndimage.binary_dilation(mask, structure=np.ones((2 * cells + 1,) * 2, dtype=bool))
-
-
 def grid_categories(built: OccupancyGrid, truth: OccupancyGrid, visible: np.ndarray | None = None,
                     dynamic: np.ndarray | None = None, tol_cells: int = 1) -> tuple[np.ndarray, dict[str, int]]:
     """(H, W) uint8 category codes (:data:`CATEGORIES`) in the truth grid's frame, and cells per category key.
@@ -223,18 +215,16 @@ def grid_categories(built: OccupancyGrid, truth: OccupancyGrid, visible: np.ndar
     ``dynamic`` (pedestrian) cell. Remaining truth-occupied cells: not judged.
     Masks are bool in the truth grid's shape.
     """
-    from legosm.metrics.maps import _visible_truth, overlay
+    from legosm.metrics.maps import grid_cells
 
-    b, t = overlay(built, truth), truth.data
-    occ_b, occ_t = b == OCCUPIED, t == OCCUPIED
-    near_b, near_t = _dilate(occ_b, tol_cells), _dilate(occ_t, tol_cells)
-    vis = _visible_truth(b, t, visible)
-    codes = np.full(t.shape, _CODE["unknown"], dtype=np.uint8)
+    c = grid_cells(built, truth, tol_cells, visible)  # the masks score_grid counts
+    b, occ_t = c.built, truth.data == OCCUPIED
+    codes = np.full(occ_t.shape, _CODE["unknown"], dtype=np.uint8)
     codes[b == FREE] = _CODE["free"]
     codes[occ_t] = _CODE["truth_occupied"]
-    codes[(occ_t & near_b) | (occ_b & near_t)] = _CODE["agreement"]
-    codes[vis & ~near_b] = _CODE["miss"]
-    ghost = occ_b & ~near_t & (t != UNKNOWN)  # as score_grid: built cells where truth is unknown are not judged
+    codes[(occ_t & c.near_built) | ((b == OCCUPIED) & c.near_truth)] = _CODE["agreement"]
+    codes[c.visible & ~c.near_built] = _CODE["miss"]
+    ghost = c.judged & ~c.near_truth  # built cells where truth is unknown are not judged
     codes[ghost] = _CODE["ghost"]
     if dynamic is not None:
         codes[ghost & np.asarray(dynamic, dtype=bool)] = _CODE["dynamic_ghost"]

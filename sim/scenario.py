@@ -224,18 +224,30 @@ class Threshold(_Strict):
             raise _cross("max", f"must be >= min ({self.min}) (got {self.max})")
         return self
 
-    def passes(self, values: float | list[float]) -> bool:
-        """Whether a value (or the values of several runs, combined by ``over``) is within bounds."""
+    def judged(self, values: float | list[float]) -> float:
+        """The one value the bounds judge: the median of ``values`` (runs/seeds), or with ``over: worst`` the
+        value nearest failing (the largest under a max, the smallest over a min, with both the one furthest from
+        the band's middle). NaN when any value is NaN or there is none."""
         vals = [float(values)] if isinstance(values, (int, float)) else [float(v) for v in values]
         if not vals or any(math.isnan(v) for v in vals):
-            return False
+            return math.nan
         if self.over == "median":
             s = sorted(vals)
             n = len(s)
-            vals = [s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])]
-        ok_min = self.min is None or min(vals) >= self.min
-        ok_max = self.max is None or max(vals) <= self.max
-        return ok_min and ok_max
+            return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
+        if self.min is None:
+            return max(vals)
+        if self.max is None:
+            return min(vals)
+        mid = 0.5 * (self.min + self.max)
+        return max(vals, key=lambda v: abs(v - mid))
+
+    def passes(self, values: float | list[float]) -> bool:
+        """Whether a value (or the values of several runs, combined by ``over``) is within bounds."""
+        v = self.judged(values)
+        if math.isnan(v):
+            return False
+        return (self.min is None or v >= self.min) and (self.max is None or v <= self.max)
 
 
 class Scenario(_Strict):

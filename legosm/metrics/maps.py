@@ -28,11 +28,14 @@ instead and flagged ``extreme``. Length = u+ - u-, width = v+ - v-.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 
-__all__ = ["overlay", "score_grid", "dynamic_ghost_cells", "static_obstacle_recall", "rectangle_dimensions"]
+__all__ = ["overlay", "GridCells", "grid_cells", "score_grid", "dynamic_ghost_cells", "static_obstacle_recall",
+           "rectangle_dimensions"]
 
 
 def overlay(built: OccupancyGrid, truth: OccupancyGrid) -> np.ndarray:
@@ -66,40 +69,61 @@ def _visible_truth(b: np.ndarray, t: np.ndarray, visible: np.ndarray | None = No
     return (t == OCCUPIED) & touch
 
 
+@dataclass(frozen=True)
+class GridCells:
+    """Per-cell masks of a built grid judged against truth, all (H_t, W_t) in the truth grid's frame.
+
+    ``built``: the built grid overlaid (:func:`overlay`); ``judged``: built-occupied where truth is known
+    (``B``); ``visible``: the visible truth obstacles (``S``); ``near_built`` / ``near_truth``: within
+    ``tol`` cells of a built- / truth-occupied cell.
+    """
+
+    built: np.ndarray
+    judged: np.ndarray
+    visible: np.ndarray
+    near_built: np.ndarray
+    near_truth: np.ndarray
+
+
+def grid_cells(built: OccupancyGrid, truth: OccupancyGrid, tol_cells: int = 1,
+               visible: np.ndarray | None = None) -> GridCells:
+    """The masks every grid score here is counted from (module docstring)."""
+    b, t = overlay(built, truth), truth.data
+    return GridCells(built=b, judged=(b == OCCUPIED) & (t != UNKNOWN), visible=_visible_truth(b, t, visible),
+                     near_built=_dilate(b == OCCUPIED, tol_cells), near_truth=_dilate(t == OCCUPIED, tol_cells))
+
+
 def score_grid(built: OccupancyGrid, truth: OccupancyGrid, tol_cells: int = 1,
                visible: np.ndarray | None = None) -> dict:
     """``grid_iou grid_precision grid_recall grid_f1`` and the cell counts behind them (module docstring)."""
-    b = overlay(built, truth)
-    t = truth.data
-    B = (b == OCCUPIED) & (t != UNKNOWN)
-    S = _visible_truth(b, t, visible)
-    tp_b = int((B & _dilate(t == OCCUPIED, tol_cells)).sum())
-    tp_s = int((S & _dilate(b == OCCUPIED, tol_cells)).sum())
+    c = grid_cells(built, truth, tol_cells, visible)
+    B, S = c.judged, c.visible
+    tp_b = int((B & c.near_truth).sum())
+    tp_s = int((S & c.near_built).sum())
     p = tp_b / B.sum() if B.any() else float("nan")
     r = tp_s / S.sum() if S.any() else float("nan")
     f1 = 2 * p * r / (p + r) if (p + r) > 0 else float("nan")
     union = int((B | S).sum())
     return {"grid_iou": int((B & S).sum()) / union if union else float("nan"), "grid_precision": p,
             "grid_recall": r, "grid_f1": f1, "cells_built_occupied": int(B.sum()), "cells_truth_visible": int(S.sum()),
-            "cells_built_outside_truth": int(((b == OCCUPIED) & (t == UNKNOWN)).sum())}
+            "cells_built_outside_truth": int(((c.built == OCCUPIED) & (truth.data == UNKNOWN)).sum())}
 
 
 def dynamic_ghost_cells(built: OccupancyGrid, truth: OccupancyGrid, dynamic: np.ndarray, tol_cells: int = 1) -> int:
     """Built-occupied cells, truth-free beyond ``tol_cells`` of any obstacle, where ``dynamic`` (truth frame,
     bool: a pedestrian was seen there) holds."""
-    b = overlay(built, truth)
-    free_far = (truth.data == FREE) & ~_dilate(truth.data == OCCUPIED, tol_cells)
-    return int(((b == OCCUPIED) & free_far & np.asarray(dynamic, dtype=bool)).sum())
+    c = grid_cells(built, truth, tol_cells)
+    return int((c.judged & ~c.near_truth & np.asarray(dynamic, dtype=bool)).sum())
 
 
 def static_obstacle_recall(built: OccupancyGrid, truth: OccupancyGrid, obstacle: np.ndarray,
                            tol_cells: int = 1, visible: np.ndarray | None = None) -> float:
     """Share of the visible cells of ``obstacle`` (truth frame, bool) with a built-occupied cell within tol."""
-    b = overlay(built, truth)
-    vis = _visible_truth(b, truth.data, visible) & np.asarray(obstacle, dtype=bool)
+    c = grid_cells(built, truth, tol_cells, visible)
+    vis = c.visible & np.asarray(obstacle, dtype=bool)
     if not vis.any():
         return float("nan")
-    return float((vis & _dilate(b == OCCUPIED, tol_cells)).sum() / vis.sum())
+    return float((vis & c.near_built).sum() / vis.sum())
 
 
 def _face(x: np.ndarray, start: float, slab_m: float) -> float:
