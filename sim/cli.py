@@ -3,7 +3,8 @@
 Commands: ``simulate`` (scenario -> sequence folder [+ ROS bag]), ``run`` (scenario -> simulate, SLAM,
 maps, truth, metrics, report; exit 1 when an ``expect`` threshold fails), ``regress`` (scenarios x seeds,
 median/worst checked), ``view`` (open a run's rerun recording), ``worlds`` (list bundled worlds),
-``worlds truth NAME`` (truth grid, object boxes, loop pairs), ``train-segmatch`` (SegMatch's random
+``worlds truth NAME`` (truth grid, object boxes, loop pairs), ``nav`` (A* + pure pursuit on a run's
+built grid, judged on its truth, optionally driven in MuJoCo), ``train-segmatch`` (SegMatch's random
 forest from simulated truth). Every known error is
 printed as one line ``legosm-bench: error: ...`` and exits 1.
 """
@@ -169,6 +170,66 @@ def _cmd_view(args) -> int:
     return 0
 
 
+def _cmd_nav(args) -> int:
+    import json
+    import math
+
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from legosm.io.atomic import atomic_write_text
+    from sim.bench import json_safe
+    from sim.nav import closed_loop, evaluate_baseline, run_grids
+
+    console = _console()
+    grid, truth, _ = run_grids(args.run)
+    if truth is None:
+        console.print(f"[yellow]{args.run}: no truth_grid.yaml: collisions are judged on the built grid[/]")
+    with Progress(console=console, transient=True, disable=args.quiet) as bar:
+        task = bar.add_task("A* + pure pursuit", total=args.episodes)
+        rep = evaluate_baseline(grid, truth, episodes=args.episodes, seed=args.seed,
+                                max_episode_steps=args.max_steps, speed_mps=args.speed, inflation_m=args.inflation,
+                                progress=lambda k, n, o: bar.update(task, completed=k))
+        drives = []
+        if args.closed_loop:
+            task2 = bar.add_task("MuJoCo closed loop", total=args.closed_loop)
+            drives = closed_loop(args.run, episodes=args.closed_loop, seed=args.seed, speed_mps=args.speed,
+                                 inflation_m=args.inflation, progress=lambda k, n, o: bar.update(task2, completed=k))
+    summ = rep.summary()
+    console.print(f"nav {args.run}: {summ['episodes']} episodes, seed {args.seed}, collisions judged on the "
+                  f"{'truth' if truth else 'built'} grid")
+    t = Table(show_header=False)
+    pct = lambda v: f"{100 * v:.1f} %"  # noqa: E731
+    ratio = lambda v: "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.3f}"  # noqa: E731
+    for label, value in (("success", pct(summ["success_rate"])), ("collision", pct(summ["collision_rate"])),
+                         ("timeout", pct(summ["timeout_rate"])), ("no plan", pct(summ["no_plan_rate"])),
+                         ("path / truth optimum, mean", ratio(summ["path_ratio_mean"])),
+                         ("path / truth optimum, median", ratio(summ["path_ratio_median"])),
+                         ("path / truth optimum, max", ratio(summ["path_ratio_max"])),
+                         ("wall", f"{rep.wall_s:.1f} s")):
+        t.add_row(label, value)
+    if drives:
+        ok = sum(d.ok for d in drives)
+        t.add_row("MuJoCo: reached without contact", f"{ok} of {len(drives)}")
+    console.print(t)
+    for d in drives:
+        if not d.ok:
+            hit = ", ".join(f"{n}@{tt:.1f}s" for tt, n in d.contacts[:3]) or "none"
+            console.print(f"MuJoCo drive {d.index}: goal error {d.goal_error_m:.2f} m, contacts {hit}")
+    if args.json:
+        out = rep.to_dict()
+        out["closed_loop"] = [{**{k: v for k, v in d.__dict__.items()}, "ok": d.ok} for d in drives]
+        atomic_write_text(Path(args.json), json.dumps(json_safe(out), indent=1) + "\n")
+    if args.min_success is not None and summ["success_rate"] < args.min_success:
+        print(f"{PROG}: nav: success rate {summ['success_rate']:.3f} is below --min-success {args.min_success}",
+              file=sys.stderr)
+        return 1
+    if drives and not all(d.ok for d in drives) and args.min_success is not None:
+        print(f"{PROG}: nav: {sum(not d.ok for d in drives)} MuJoCo drive(s) failed", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _cmd_worlds(args) -> int:
     from rich.console import Console
     from rich.table import Table
@@ -309,6 +370,25 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("run", help="bench run folder or .rrd file")
     v.add_argument("--print-command", action="store_true", help="print the viewer command instead of running it")
     v.set_defaults(func=_cmd_view)
+
+    n = sub.add_parser("nav", help="A* + pure pursuit on a bench run's built grid, collisions judged on its truth",
+                       description="Navigate EPISODES start/goal pairs (drawn as legosm/GridNav-v0 draws them, first "
+                                   "reset seeded with --seed) on RUN's grid.yaml with the reference planner (A*, "
+                                   "8-connected, inflated) and pure pursuit; collisions are judged on RUN's "
+                                   "truth_grid.yaml. Prints success, collision and timeout rates and the driven path "
+                                   "over the truth-grid optimum. --closed-loop K also drives the MuJoCo crawler along "
+                                   "K plans in RUN's world. Example: legosm-bench nav runs/demo --episodes 50 --seed 0")
+    n.add_argument("run", help="bench run folder (grid.yaml, truth_grid.yaml, metrics.json)")
+    n.add_argument("--episodes", type=int, default=50, help="episodes (default 50)")
+    n.add_argument("--seed", type=int, default=0, help="seed of the first reset (default 0)")
+    n.add_argument("--closed-loop", type=int, default=0, metavar="K", help="also drive K episodes in MuJoCo")
+    n.add_argument("--max-steps", type=int, default=3000, help="steps (0.1 s) before a timeout (default 3000)")
+    n.add_argument("--speed", type=float, default=0.8, help="pure pursuit speed, m/s (default 0.8)")
+    n.add_argument("--inflation", type=float, default=0.1, help="clearance margin, metres (default 0.1)")
+    n.add_argument("--min-success", type=float, help="exit 1 when the success rate (or a MuJoCo drive) falls short")
+    n.add_argument("--json", help="also write the per-episode results here")
+    n.add_argument("--quiet", action="store_true", help="no progress display")
+    n.set_defaults(func=_cmd_nav)
 
     w = sub.add_parser("worlds", help="list the bundled worlds; 'worlds truth NAME' writes their ground truth",
                        description="List the bundled worlds with their sizes, geom and face counts and routes.")

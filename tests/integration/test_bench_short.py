@@ -152,3 +152,44 @@ def test_table4_dimensions_from_the_built_map(corridor):
 def test_table5_storage(corridor):
     m = corridor.metrics
     assert m["bytes_octomap"] < m["bytes_pcd"] and m["bytes_grid"] < m["bytes_octomap"], m
+
+
+# ------------------------------------------------------------------ navigation on the built grid (issue 8)
+# Measured 2026-12-15 (env seed 0, 50 episodes): both grids 50 / 50 successes, no collision on truth, driven path
+# over the truth optimum median 1.003 (narrow corridor) and 1.009 (loop corridor); env seeds 1 and 2 with 100
+# episodes: 100 / 100 on both. The narrow corridor's drifting seeds 1 and 2 (ATE 1.65 / 0.80 m) give 48 % and 34 %.
+
+def _nav(res):
+    from sim.nav import evaluate_baseline
+
+    return evaluate_baseline(res.out / "grid.yaml", res.out / "truth_grid.yaml", episodes=50, seed=0)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_narrow_corridor_short")
+def test_astar_reaches_goals_on_the_built_narrow_corridor(corridor):
+    rep = _nav(corridor)
+    assert rep.success_rate >= 0.95, rep.summary()
+    assert rep.collision_rate <= 0.05, rep.summary()
+    assert np.median(rep.ratios()) < 1.05, rep.summary()
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_loop_corridor_return_short")
+def test_astar_reaches_goals_on_the_built_loop_corridor(loop):
+    rep = _nav(loop)
+    assert rep.success_rate >= 0.95, rep.summary()
+    assert rep.collision_rate <= 0.05, rep.summary()
+    assert np.median(rep.ratios()) < 1.05, rep.summary()
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_narrow_corridor_short")
+def test_mujoco_crawler_drives_plans_made_on_the_built_grid(corridor):
+    """Closed loop: plans on the built grid, driven by the physics crawler in the real world, without contact."""
+    from sim.nav import closed_loop
+
+    drives = closed_loop(corridor.out, episodes=3, seed=0)
+    for d in drives:
+        assert d.ok, (d.index, d.start, d.goal, d.goal_error_m, d.contacts[:3])
+        assert d.plan_length_m > 2.0 and d.driven_m >= 0.9 * (d.plan_length_m - 0.3)
