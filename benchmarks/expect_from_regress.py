@@ -8,7 +8,8 @@ fixed rules, the same for every scenario, so a threshold says what was measured,
 * ``loops_false`` and ``dynamic_ghost_cells``: max = worst (0 stays 0: one false loop or ghost fails);
 * ``loops_true``: min = 1 when every seed closed a true loop;
 * ``loop_recall``: min = worst - 0.1 (revisit windows are few, one window is 0.25-0.5 of recall);
-* ``grid_iou``, ``grid_precision``, ``grid_recall``, ``static_obstacle_recall``: min = worst - 0.03, rounded down.
+* ``grid_iou``, ``grid_precision``, ``grid_recall``, ``static_obstacle_recall``, ``nav_success_rate``:
+  min = worst - 0.03, rounded down.
 
 All bind the worst seed (``over: worst``). Timing metrics get no threshold (machine dependent).
 """
@@ -19,7 +20,7 @@ import json
 import math
 
 ERRORS = ("ate_rmse_m", "ate_max_m", "end_drift_m")
-SCORES = ("grid_iou", "grid_precision", "grid_recall", "static_obstacle_recall")
+SCORES = ("grid_iou", "grid_precision", "grid_recall", "static_obstacle_recall", "nav_success_rate")
 
 
 def _up(x: float) -> float:
@@ -45,7 +46,7 @@ def propose(metrics: dict) -> dict:
         out["loop_recall"] = {"min": max(0.0, math.floor(100 * (w["loop_recall"] - 0.1)) / 100)}
     for k in SCORES:
         if w.get(k) is not None:
-            out[k] = {"min": max(0.0, math.floor(100 * (w[k] - 0.03)) / 100)}
+            out[k] = {"min": max(0.0, math.floor(100 * (w[k] - 0.03) + 1e-9) / 100)}
     return out
 
 

@@ -28,6 +28,8 @@ slam:
 #   static_obstacle_recall 0.5606 / 0.3552.
 # Seed 1 finds no loop and ends 19 m off (ATE 2.98 m); seeds 0 and 2 close the lap (9 and 7 loops, all true,
 # ATE 0.58 and 0.27 m). So loops_true and loop_recall carry no bound yet: the worst seed has none.
+# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
+#   2026-12-15 on the same regression runs, seeds 0-2): 0.64, 0.60, 1.00; bound worst - 0.03.
 expect:
   ate_rmse_m: {max: 3.8}
   ate_max_m: {max: 14}
@@ -38,3 +40,4 @@ expect:
   grid_precision: {min: 0.38}
   grid_recall: {min: 0.32}
   static_obstacle_recall: {min: 0.32}
+  nav_success_rate: {min: 0.57}

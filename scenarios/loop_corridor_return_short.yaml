@@ -23,6 +23,8 @@ slam:
 #   loops_true 9 / 9, loop_recall 0.5 / 0.5, grid_iou 0.4756 / 0.4562,
 #   grid_precision 0.9986 / 0.9972, grid_recall 0.7302 / 0.7292,
 #   static_obstacle_recall 0.7302 / 0.7292.
+# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
+#   2026-12-15 on the same regression runs, seeds 0-2): 1.00, 1.00, 1.00; bound worst - 0.03.
 expect:
   ate_rmse_m: {max: 0.041}
   ate_max_m: {max: 0.25}
@@ -35,3 +37,4 @@ expect:
   grid_precision: {min: 0.96}
   grid_recall: {min: 0.69}
   static_obstacle_recall: {min: 0.69}
+  nav_success_rate: {min: 0.97}

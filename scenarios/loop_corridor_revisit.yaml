@@ -21,6 +21,8 @@ slam:
 #   loops_false 0 / 0, dynamic_ghost_cells 0 / 0, loops_true 62 / 61, loop_recall 1 / 1,
 #   grid_iou 0.4667 / 0.2309, grid_precision 0.9999 / 0.8094,
 #   grid_recall 0.9127 / 0.7729, static_obstacle_recall 0.9127 / 0.7729.
+# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
+#   2026-12-15 on the same regression runs, seeds 0-2): 1.00, 1.00, 1.00; bound worst - 0.03.
 expect:
   ate_rmse_m: {max: 0.11}
   ate_max_m: {max: 0.32}
@@ -33,3 +35,4 @@ expect:
   grid_precision: {min: 0.77}
   grid_recall: {min: 0.74}
   static_obstacle_recall: {min: 0.74}
+  nav_success_rate: {min: 0.97}

@@ -19,6 +19,8 @@ slam:
 #   loops_false 0 / 0, dynamic_ghost_cells 0 / 0, grid_iou 0.5073 / 0.5065,
 #   grid_precision 0.9993 / 0.9974, grid_recall 0.826 / 0.8123,
 #   static_obstacle_recall 0.826 / 0.8123.
+# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
+#   2026-12-15 on the same regression runs, seeds 0-2): 1.00, 1.00, 1.00; bound worst - 0.03.
 expect:
   ate_rmse_m: {max: 0.06}
   ate_max_m: {max: 0.31}
@@ -29,3 +31,4 @@ expect:
   grid_precision: {min: 0.96}
   grid_recall: {min: 0.78}
   static_obstacle_recall: {min: 0.78}
+  nav_success_rate: {min: 0.97}

@@ -19,6 +19,8 @@ slam:
 #   end_drift_m 0.1746 / 0.3032, loops_false 0 / 0, dynamic_ghost_cells 0 / 0,
 #   grid_iou 0.2388 / 0.2253, grid_precision 1 / 0.9995, grid_recall 0.8512 / 0.8416,
 #   static_obstacle_recall 0.8512 / 0.8416.
+# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
+#   2026-12-15 on the same regression runs, seeds 0-2): 1.00, 1.00, 1.00; bound worst - 0.03.
 expect:
   ate_rmse_m: {max: 0.021}
   ate_max_m: {max: 0.069}
@@ -29,3 +31,4 @@ expect:
   grid_precision: {min: 0.96}
   grid_recall: {min: 0.81}
   static_obstacle_recall: {min: 0.81}
+  nav_success_rate: {min: 0.97}

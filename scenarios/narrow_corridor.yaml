@@ -26,6 +26,8 @@ slam:
 #   loops_false 0 / 0, dynamic_ghost_cells 0 / 0, loops_true 11 / 9,
 #   loop_recall 0.5 / 0.5, grid_iou 0.809 / 0.7498, grid_precision 0.9557 / 0.9012,
 #   grid_recall 0.9956 / 0.9474, static_obstacle_recall 0.8916 / 0.4048.
+# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
+#   2026-12-15 on the same regression runs, seeds 0-2): 1.00, 1.00, 0.70; bound worst - 0.03.
 expect:
   ate_rmse_m: {max: 0.39}
   ate_max_m: {max: 0.82}
@@ -38,3 +40,4 @@ expect:
   grid_precision: {min: 0.87}
   grid_recall: {min: 0.91}
   static_obstacle_recall: {min: 0.37}
+  nav_success_rate: {min: 0.67}

@@ -24,6 +24,8 @@ slam:
 # Seeds 1 and 2 drift along the featureless middle of the corridor (ATE 1.65 and 0.80 m; seed 0 0.041 m):
 # a known weakness of the front end, so these bounds are loose; static_obstacle_recall has no bound (0.0 at seed 1).
 # The CI test (tests/integration/test_bench_short.py) holds seed 0 to its own measured values.
+# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
+#   2026-12-15 on the same regression runs, seeds 0-2): 1.00, 0.60, 0.60; bound worst - 0.03.
 expect:
   ate_rmse_m: {max: 2.1}
   ate_max_m: {max: 2.9}
@@ -33,3 +35,4 @@ expect:
   grid_iou: {min: 0.59}
   grid_precision: {min: 0.79}
   grid_recall: {min: 0.74}
+  nav_success_rate: {min: 0.57}

@@ -19,6 +19,8 @@ slam:
 #   end_drift_m 0.2671 / 0.2693, loops_false 0 / 0, dynamic_ghost_cells 0 / 0,
 #   grid_iou 0.2886 / 0.2253, grid_precision 0.9118 / 0.6982,
 #   grid_recall 0.5988 / 0.5879, static_obstacle_recall 0.5988 / 0.5879.
+# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
+#   2026-12-15 on the same regression runs, seeds 0-2): 0.94, 0.98, 0.96; bound worst - 0.03.
 expect:
   ate_rmse_m: {max: 0.024}
   ate_max_m: {max: 0.11}
@@ -29,3 +31,4 @@ expect:
   grid_precision: {min: 0.66}
   grid_recall: {min: 0.55}
   static_obstacle_recall: {min: 0.55}
+  nav_success_rate: {min: 0.91}

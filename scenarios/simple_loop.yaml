@@ -27,6 +27,8 @@ slam:
 #   end_drift_m 0.06834 / 0.06981, loops_false 0 / 0, dynamic_ghost_cells 0 / 0,
 #   loops_true 8 / 8, loop_recall 1 / 1, grid_iou 0.5315 / 0.4952, grid_precision 1 / 1,
 #   grid_recall 1 / 1, static_obstacle_recall 1 / 1.
+# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
+#   2026-12-15 on the same regression runs, seeds 0-2): 1.00, 1.00, 1.00; bound worst - 0.03.
 expect:
   ate_rmse_m: {max: 0.035}
   ate_max_m: {max: 0.11}
@@ -39,3 +41,4 @@ expect:
   grid_precision: {min: 0.97}
   grid_recall: {min: 0.97}
   static_obstacle_recall: {min: 0.97}
+  nav_success_rate: {min: 0.97}

@@ -27,6 +27,8 @@ slam:
 #   loops_false 0 / 0, dynamic_ghost_cells 0 / 0, grid_iou 0.4406 / 0.4027,
 #   grid_precision 0.9997 / 0.9764, grid_recall 0.8229 / 0.816,
 #   static_obstacle_recall 0.8229 / 0.816.
+# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
+#   2026-12-15 on the same regression runs, seeds 0-2): 1.00, 1.00, 1.00; bound worst - 0.03.
 expect:
   ate_rmse_m: {max: 0.031}
   ate_max_m: {max: 0.16}
@@ -37,3 +39,4 @@ expect:
   grid_precision: {min: 0.94}
   grid_recall: {min: 0.78}
   static_obstacle_recall: {min: 0.78}
+  nav_success_rate: {min: 0.97}

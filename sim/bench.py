@@ -18,7 +18,8 @@ unaligned ATE, RPE over 1 scan, lengths, end drift, return-to-start components, 
 from the run's map keyframes after the trajectory's SE(3) alignment (the transform comes from the
 trajectory, never the map: ``grid_iou grid_precision grid_recall grid_f1 dynamic_ghost_cells
 static_obstacle_recall`` and ``dimensions``), the same for the map as built (``*_as_built``), and
-``bytes_pcd bytes_octomap bytes_grid``. A product the run did not make (maps disabled, no revisit to
+``bytes_pcd bytes_octomap bytes_grid``; ``nav_*`` (:func:`nav_metrics`: the A* + pure-pursuit navigator on
+the built grid as written, 50 episodes, collisions judged on the truth grid). A product the run did not make (maps disabled, no revisit to
 recall) is ``null``, never invented; a threshold on a ``null`` metric fails.
 
 ``expect`` thresholds of the scenario are checked with :func:`check_expect`; ``legosm-bench run`` exits 1
@@ -199,6 +200,30 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
     return m
 
 
+NAV_EPISODES = 50
+
+
+def nav_metrics(run: Path, seed: int, episodes: int = NAV_EPISODES) -> dict:
+    """``nav_*`` metrics: the reference navigator (:func:`sim.nav.evaluate_baseline`) on the run's built
+    ``grid.yaml`` (as written: the map the robot would use), collisions judged on ``truth_grid.yaml``;
+    ``episodes`` episodes, the env's first reset seeded with the scenario ``seed``. Null without the grids, or
+    (with ``nav_error`` saying why) when no episode can be drawn on them."""
+    from legosm.errors import FormatError
+    from sim.nav import evaluate_baseline
+
+    keys = ("nav_success_rate", "nav_collision_rate", "nav_timeout_rate", "nav_path_ratio_median")
+    grid, truth = run / "grid.yaml", run / "truth_grid.yaml"
+    if not (grid.is_file() and truth.is_file()):
+        return {"nav_episodes": 0, **{k: None for k in keys}}
+    try:
+        s = evaluate_baseline(grid, truth, episodes=episodes, seed=seed).summary()
+    except FormatError as exc:  # e.g. a grid where the robot fits nowhere: no episodes, say why
+        return {"nav_episodes": 0, **{k: None for k in keys}, "nav_error": str(exc)}
+    return {"nav_episodes": s["episodes"], "nav_success_rate": s["success_rate"],
+            "nav_collision_rate": s["collision_rate"], "nav_timeout_rate": s["timeout_rate"],
+            "nav_path_ratio_median": s["path_ratio_median"]}
+
+
 # --- the run ------------------------------------------------------------------------------------------------------
 
 class _Phases:
@@ -285,6 +310,8 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
             atomic_write_text(tmp / "truth_loops.csv", art["pairs"].to_csv())
             metrics.update({"scenario": sc.name, "world": sc.world, "seed": sc.seed,
                             "sim_seconds": summary.sim_seconds, "loop_method": sc.slam.loop_method})
+        with phase("nav"):
+            metrics.update(nav_metrics(tmp, sc.seed))
         peer_rows = {}
         for name in peers:
             from legosm.metrics.trajectory import trajectory_metrics
@@ -345,6 +372,8 @@ REPORT_ROWS = [
                       "loop_windows", "loop_error_max_m", "truth_loop_pairs"]),
     ("Map (SE(3)-aligned / as built)", ["grid_iou", "grid_precision", "grid_recall", "grid_f1",
                                         "dynamic_ghost_cells", "static_obstacle_recall"]),
+    ("Navigation on the built grid (A* + pure pursuit, collisions on truth)",
+     ["nav_episodes", "nav_success_rate", "nav_collision_rate", "nav_timeout_rate", "nav_path_ratio_median"]),
     ("Storage (Table 5) and speed", ["bytes_pcd", "bytes_octomap", "bytes_grid", "scans", "scans_per_s",
                                      "sim_realtime_factor", "map_build_s"]),
 ]

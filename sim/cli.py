@@ -82,8 +82,8 @@ def _print_run(res, console) -> None:
         t.add_column(c, justify="left" if c == "metric" else "right")
     keys = ("ate_rmse_m", "ate_max_m", "ate_rmse_unaligned_m", "rpe_trans_rmse_m", "rpe_rot_rmse_deg",
             "length_deviation_m", "end_drift_m", "loops_accepted", "loops_false", "loop_recall", "grid_iou",
-            "grid_precision", "grid_recall", "dynamic_ghost_cells", "static_obstacle_recall", "bytes_grid",
-            "scans_per_s", "sim_realtime_factor")
+            "grid_precision", "grid_recall", "dynamic_ghost_cells", "static_obstacle_recall", "nav_success_rate",
+            "nav_collision_rate", "bytes_grid", "scans_per_s", "sim_realtime_factor")
     for k in keys:
         t.add_row(k, fmt_value(m.get(k)), *(fmt_value(m["peers"][p].get(k)) for p in peers))
     console.print(t)

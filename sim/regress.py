@@ -27,11 +27,12 @@ __all__ = ["RegressResult", "regress", "SUMMARY_KEYS", "HIGHER_IS_BETTER"]
 #: Metrics summarised for every scenario, besides those its ``expect`` names.
 SUMMARY_KEYS = ("ate_rmse_m", "ate_max_m", "rpe_trans_rmse_m", "end_drift_m", "length_deviation_m",
                 "loops_accepted", "loops_false", "loop_recall", "grid_iou", "grid_precision", "grid_recall",
-                "dynamic_ghost_cells", "static_obstacle_recall", "scans_per_s")
+                "dynamic_ghost_cells", "static_obstacle_recall", "nav_success_rate", "nav_collision_rate",
+                "scans_per_s")
 #: Metrics where larger is better (their worst value over seeds is the smallest).
 HIGHER_IS_BETTER = frozenset({"loop_recall", "loop_precision", "loops_true", "grid_iou", "grid_precision",
                               "grid_recall", "grid_f1", "static_obstacle_recall", "scans_per_s",
-                              "sim_realtime_factor"})
+                              "sim_realtime_factor", "nav_success_rate"})
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 

@@ -71,6 +71,7 @@ METRIC_KEYS: tuple[str, ...] = (
     "grid_iou_as_built", "grid_precision_as_built", "grid_recall_as_built", "grid_f1_as_built",
     "dynamic_ghost_cells_as_built", "static_obstacle_recall_as_built",
     "bytes_pcd", "bytes_octomap", "bytes_grid", "map_build_s",
+    "nav_success_rate", "nav_collision_rate", "nav_timeout_rate", "nav_path_ratio_median",
 )
 
 #: LiDAR models a scenario may name: the presets of legosm.sensors.

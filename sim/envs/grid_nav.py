@@ -63,7 +63,8 @@ yaw), "goal": (x, y)})`` sets either.
 
 **Render** (``render_mode="rgb_array"``): the whole canvas fitted into ``render_size`` (H, W) px:
 built free white, unknown grey, built occupied black, truth obstacles missing from the built grid
-orange, the goal red, the driven path blue, the footprint green (red after a collision).
+orange, the goal red, the driven path blue, the footprint green (red after a collision), and a
+path given to :meth:`GridNavEnv.show_plan` light blue.
 
 Arguments: see :class:`GridNavEnv`. Version history: v0 (issue 8).
 """
@@ -241,6 +242,7 @@ class GridNavEnv(gym.Env):
         self._trace: list[tuple[float, float]] = []
         self._collided = False
         self._render_base: np.ndarray | None = None
+        self._plan_xy: np.ndarray | None = None
 
     # ------------------------------------------------------------------ spaces and actions
     def _make_action_space(self):
@@ -431,6 +433,9 @@ class GridNavEnv(gym.Env):
         if self._render_base is None:
             self._render_base = self._draw_base()
         img = self._render_base.copy()
+        if self._plan_xy is not None:
+            for x, y in self._plan_xy:
+                self._dot(img, x, y, 0, (120, 200, 255))
         for x, y in self._trace:
             self._dot(img, x, y, 1, (40, 90, 230))
         self._draw_footprint(img)
@@ -511,6 +516,11 @@ class GridNavEnv(gym.Env):
         img[rr[inside], cc[inside]] = (220, 30, 30) if self._collided else (30, 170, 60)
         hx, hy = x + c * length / 2, y + s * length / 2
         self._dot(img, hx, hy, 1, (0, 90, 0))
+
+    def show_plan(self, xy) -> None:
+        """Draw the (N, 2) world path ``xy`` (a planner's, say) in light blue from the next render on;
+        None removes it. A reset keeps it."""
+        self._plan_xy = None if xy is None else np.asarray(xy, dtype=np.float64).reshape(-1, 2).copy()
 
     @property
     def pose(self) -> np.ndarray:

@@ -155,32 +155,27 @@ def test_table5_storage(corridor):
 
 
 # ------------------------------------------------------------------ navigation on the built grid (issue 8)
-# Measured 2026-12-15 (env seed 0, 50 episodes): both grids 50 / 50 successes, no collision on truth, driven path
-# over the truth optimum median 1.003 (narrow corridor) and 1.009 (loop corridor); env seeds 1 and 2 with 100
-# episodes: 100 / 100 on both. The narrow corridor's drifting seeds 1 and 2 (ATE 1.65 / 0.80 m) give 48 % and 34 %.
-
-def _nav(res):
-    from sim.nav import evaluate_baseline
-
-    return evaluate_baseline(res.out / "grid.yaml", res.out / "truth_grid.yaml", episodes=50, seed=0)
-
+# The bench's nav phase: A* + pure pursuit on the built grid.yaml, 50 episodes (env seed = scenario seed 0),
+# collisions judged on truth_grid.yaml. Measured 2026-12-15: both grids 50 / 50 successes, no collision, driven
+# path over the truth optimum median 1.003 (narrow corridor) and 1.009 (loop corridor). The narrow corridor's
+# drifting seeds 1 and 2 (ATE 1.65 / 0.80 m) give 60 % and 60 %.
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("bench_narrow_corridor_short")
 def test_astar_reaches_goals_on_the_built_narrow_corridor(corridor):
-    rep = _nav(corridor)
-    assert rep.success_rate >= 0.95, rep.summary()
-    assert rep.collision_rate <= 0.05, rep.summary()
-    assert np.median(rep.ratios()) < 1.05, rep.summary()
+    m = corridor.metrics
+    assert m["nav_episodes"] == 50
+    assert m["nav_success_rate"] >= 0.95 and m["nav_collision_rate"] <= 0.05, m
+    assert 0.98 <= m["nav_path_ratio_median"] < 1.05
 
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("bench_loop_corridor_return_short")
 def test_astar_reaches_goals_on_the_built_loop_corridor(loop):
-    rep = _nav(loop)
-    assert rep.success_rate >= 0.95, rep.summary()
-    assert rep.collision_rate <= 0.05, rep.summary()
-    assert np.median(rep.ratios()) < 1.05, rep.summary()
+    m = loop.metrics
+    assert m["nav_episodes"] == 50
+    assert m["nav_success_rate"] >= 0.95 and m["nav_collision_rate"] <= 0.05, m
+    assert 0.98 <= m["nav_path_ratio_median"] < 1.05
 
 
 @pytest.mark.slow

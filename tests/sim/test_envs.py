@@ -222,13 +222,15 @@ def test_render_draws_map_footprint_goal(clean):
     built, truth = clean
     env = gym.make("legosm/GridNav-v0", map_yaml=built, truth_yaml=truth, render_mode="rgb_array")
     env.reset(seed=0, options={"start": (*TOP_LEFT, 0.0), "goal": TOP_RIGHT})
+    env.unwrapped.show_plan(np.column_stack([np.linspace(1.1, 14.9, 200), np.full(200, 8.5)]))
     for _ in range(30):
         env.step(np.array([1.0, 0.0]))
     img = env.render()
     assert img.shape == (480, 640, 3) and img.dtype == np.uint8
     colours = {tuple(c) for c in img.reshape(-1, 3)[::7]}
     assert (30, 170, 60) in colours and (220, 20, 20) in colours and (0, 0, 0) in colours
-    assert (40, 90, 230) in {tuple(c) for c in img.reshape(-1, 3)}  # the path
+    every = {tuple(c) for c in img.reshape(-1, 3)}
+    assert (40, 90, 230) in every and (120, 200, 255) in every  # the driven path, the plan
 
 
 def test_discrete_actions_map_to_twists(clean):
