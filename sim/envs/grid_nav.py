@@ -79,7 +79,7 @@ from gymnasium import spaces
 from legosm.errors import FormatError
 from legosm.io.mapserver import FREE, OCCUPIED
 from sim.envs import _kernels as K
-from sim.envs.nav_maps import CRAWLER_FOOTPRINT_M, NavMaps, component_labels, load_nav_maps
+from sim.envs.nav_maps import CRAWLER_FOOTPRINT_M, NavMaps, component_labels, load_nav_maps, nearest_passable
 
 __all__ = ["GridNavEnv", "GridNavDiscreteEnv", "DT_S", "OBSERVATION_KEYS", "DISCRETE_ACTIONS"]
 
@@ -298,8 +298,6 @@ class GridNavEnv(gym.Env):
         self._trace = [(self._x, self._y)]
         m = self.maps
         gi, gj = m.cell_of((self._gx, self._gy))
-        from sim.envs.planner import nearest_passable
-
         g = nearest_passable(m.reward_passable, (gi, gj), 20)
         self._field = (K.dijkstra_field(m.reward_passable, g[0], g[1]) * m.resolution if g is not None
                        else np.full(m.shape, np.inf))
@@ -348,8 +346,6 @@ class GridNavEnv(gym.Env):
 
     def _labels_at(self, xy) -> tuple[int, int]:
         """Component labels (built, truth) of the passable cell nearest to ``xy`` (-1 when none near)."""
-        from sim.envs.planner import nearest_passable
-
         both = self.maps.plan_passable & self.maps.truth_passable
         ij = nearest_passable(both, self.maps.cell_of(xy), 20)
         if ij is None:

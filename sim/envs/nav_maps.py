@@ -32,7 +32,7 @@ from scipy import ndimage
 from legosm.errors import FormatError
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN, OccupancyGrid, read_map_server
 
-__all__ = ["CRAWLER_FOOTPRINT_M", "NavMaps", "load_nav_maps", "component_labels"]
+__all__ = ["CRAWLER_FOOTPRINT_M", "NavMaps", "load_nav_maps", "component_labels", "nearest_passable"]
 
 #: The crawler's chassis, length x width (m), centred on the base frame (worlds/robots/crawler.xml).
 CRAWLER_FOOTPRINT_M = (1.185, 0.765)
@@ -193,3 +193,19 @@ def component_labels(mask: np.ndarray) -> np.ndarray:
     """8-connected component labels of ``mask`` (0 outside it)."""
     return ndimage.label(mask, structure=_EIGHT)[0]
 
+
+def nearest_passable(mask: np.ndarray, ij, max_cells: int = 20):
+    """The passable cell nearest to ``ij`` within ``max_cells`` (Chebyshev), or None."""
+    h, w = mask.shape
+    i, j = int(ij[0]), int(ij[1])
+    if 0 <= i < h and 0 <= j < w and mask[i, j]:
+        return i, j
+    i0, i1 = max(i - max_cells, 0), min(i + max_cells + 1, h)
+    j0, j1 = max(j - max_cells, 0), min(j + max_cells + 1, w)
+    if i0 >= i1 or j0 >= j1:
+        return None
+    ii, jj = np.nonzero(mask[i0:i1, j0:j1])
+    if len(ii) == 0:
+        return None
+    k = int(np.argmin((ii + i0 - i) ** 2 + (jj + j0 - j) ** 2))
+    return int(ii[k] + i0), int(jj[k] + j0)

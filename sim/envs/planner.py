@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.envs import _kernels as K
-from sim.envs.nav_maps import NavMaps
+from sim.envs.nav_maps import NavMaps, nearest_passable
 
-__all__ = ["Plan", "plan_path", "truth_optimum_m", "AStarPursuit", "nearest_passable"]
+__all__ = ["Plan", "plan_path", "clearance_cost", "truth_optimum_m", "AStarPursuit"]
 
 
 @dataclass
@@ -39,23 +39,6 @@ class Plan:
 
 def _polyline_length(xy: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1))) if len(xy) > 1 else 0.0
-
-
-def nearest_passable(mask: np.ndarray, ij, max_cells: int = 20):
-    """The passable cell nearest to ``ij`` within ``max_cells`` (Chebyshev), or None."""
-    h, w = mask.shape
-    i, j = int(ij[0]), int(ij[1])
-    if 0 <= i < h and 0 <= j < w and mask[i, j]:
-        return i, j
-    i0, i1 = max(i - max_cells, 0), min(i + max_cells + 1, h)
-    j0, j1 = max(j - max_cells, 0), min(j + max_cells + 1, w)
-    if i0 >= i1 or j0 >= j1:
-        return None
-    ii, jj = np.nonzero(mask[i0:i1, j0:j1])
-    if len(ii) == 0:
-        return None
-    k = int(np.argmin((ii + i0 - i) ** 2 + (jj + j0 - j) ** 2))
-    return int(ii[k] + i0), int(jj[k] + j0)
 
 
 def clearance_cost(maps: NavMaps, weight: float = 2.0) -> np.ndarray:
