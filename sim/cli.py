@@ -76,7 +76,8 @@ def _print_run(res, console) -> None:
     from sim.bench import fmt_value
 
     m = res.metrics
-    t = Table(title=f"bench run {m.get('scenario')} seed {m.get('seed')}: {res.out}")
+    console.print(f"bench run {m.get('scenario')} seed {m.get('seed')}: {res.out}")
+    t = Table()
     peers = list(m.get("peers") or {})
     for c in ("metric", "LegoSM", *peers):
         t.add_column(c, justify="left" if c == "metric" else "right")
