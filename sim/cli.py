@@ -174,6 +174,7 @@ def _cmd_view(args) -> int:
 def _cmd_nav(args) -> int:
     import json
     import math
+    from dataclasses import asdict
 
     from rich.progress import Progress
     from rich.table import Table
@@ -219,7 +220,7 @@ def _cmd_nav(args) -> int:
             console.print(f"MuJoCo drive {d.index}: goal error {d.goal_error_m:.2f} m, contacts {hit}")
     if args.json:
         out = rep.to_dict()
-        out["closed_loop"] = [{**{k: v for k, v in d.__dict__.items()}, "ok": d.ok} for d in drives]
+        out["closed_loop"] = [{**asdict(d), "ok": d.ok} for d in drives]
         atomic_write_text(Path(args.json), json.dumps(json_safe(out), indent=1) + "\n")
     if args.min_success is not None and summ["success_rate"] < args.min_success:
         print(f"{PROG}: nav: success rate {summ['success_rate']:.3f} is below --min-success {args.min_success}",

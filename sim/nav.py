@@ -157,7 +157,9 @@ class ClosedLoopEpisode:
 
 def _cut_end(xy: np.ndarray, cut_m: float) -> np.ndarray:
     """The polyline ``xy`` without its last ``cut_m`` of arc length (unchanged when shorter than 2 cut)."""
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    from sim.envs.planner import arc_length
+
+    s = arc_length(xy)
     if s[-1] <= 2 * cut_m:
         return xy
     end = s[-1] - cut_m
@@ -175,7 +177,7 @@ def closed_loop(run_dir, *, episodes: int = 1, seed: int = 0, speed_mps: float =
     """
     from sim.drive import drive_route
     from sim.envs.grid_nav import GridNavEnv
-    from sim.envs.planner import plan_path
+    from sim.envs.planner import clearance_cost, plan_path
 
     grid, truth, metrics = run_grids(run_dir)
     world, world_seed = metrics.get("world"), metrics.get("seed")
@@ -183,11 +185,12 @@ def closed_loop(run_dir, *, episodes: int = 1, seed: int = 0, speed_mps: float =
         raise FormatError(f"{Path(run_dir) / 'metrics.json'}: needs the fields 'world' and 'seed' "
                           "(a legosm-bench run folder)")
     env = GridNavEnv(map_yaml=grid, truth_yaml=truth, inflation_m=inflation_m, observation=("goal",))
+    extra = clearance_cost(env.maps)
     out = []
     for k in range(episodes):
         _, info = env.reset(seed=seed if k == 0 else None)
         start, goal = info["pose"], info["goal_xy"]
-        plan = plan_path(env.maps, start[:2], goal)
+        plan = plan_path(env.maps, start[:2], goal, extra=extra)
         t0 = time.perf_counter()
         if plan is None:
             out.append(ClosedLoopEpisode(k, start.tolist(), goal.tolist(), math.nan, False, [], math.nan, 0.0, 0.0,

@@ -97,6 +97,18 @@ def cast_scan(blocked, ox, oy, res, x, y, yaw, angles, max_range, out):
         out[k] = min(hit, max_range)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _can_step(passable, ui, uj, k):
+    """Whether the 8-connected move ``k`` from cell (ui, uj) is allowed: onto a passable cell of the
+    grid, and for a diagonal move with both side cells passable (no corner cutting)."""
+    h, w = passable.shape
+    vi = ui + _DI[k]
+    vj = uj + _DJ[k]
+    if vi < 0 or vj < 0 or vi >= h or vj >= w or not passable[vi, vj]:
+        return False
+    return _DI[k] == 0 or _DJ[k] == 0 or (passable[ui, vj] and passable[vi, uj])
+
+
 @njit(cache=True)
 def astar(passable, extra, si, sj, gi, gj):
     """Cheapest 8-connected path from (si, sj) to (gi, gj) over ``passable`` cells.
@@ -127,13 +139,10 @@ def astar(passable, extra, si, sj, gi, gj):
         ui = u // w
         uj = u - ui * w
         for k in range(8):
+            if not _can_step(passable, ui, uj, k):
+                continue
             vi = ui + _DI[k]
             vj = uj + _DJ[k]
-            if vi < 0 or vj < 0 or vi >= h or vj >= w or not passable[vi, vj]:
-                continue
-            # no corner cutting: a diagonal step needs both side cells passable
-            if _DI[k] != 0 and _DJ[k] != 0 and (not passable[ui, vj] or not passable[vi, uj]):
-                continue
             v = vi * w + vj
             if closed[v]:
                 continue
@@ -177,12 +186,10 @@ def dijkstra_field(passable, si, sj):
         if d > dist[ui, uj]:
             continue
         for k in range(8):
+            if not _can_step(passable, ui, uj, k):
+                continue
             vi = ui + _DI[k]
             vj = uj + _DJ[k]
-            if vi < 0 or vj < 0 or vi >= h or vj >= w or not passable[vi, vj]:
-                continue
-            if _DI[k] != 0 and _DJ[k] != 0 and (not passable[ui, vj] or not passable[vi, uj]):
-                continue
             nd = d + _STEP[k]
             if nd < dist[vi, vj]:
                 dist[vi, vj] = nd

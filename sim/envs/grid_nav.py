@@ -77,7 +77,7 @@ import numpy as np
 from gymnasium import spaces
 
 from legosm.errors import FormatError
-from legosm.io.mapserver import FREE, OCCUPIED
+from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN
 from sim.envs import _kernels as K
 from sim.envs.nav_maps import CRAWLER_FOOTPRINT_M, NavMaps, component_labels, load_nav_maps, nearest_passable
 
@@ -209,6 +209,7 @@ class GridNavEnv(gym.Env):
         if not starts.any():
             raise FormatError(f"{m.map_yaml}: no cell passable in both grids has {self.start_clearance_m:.3f} m "
                               "clearance to start from; lower start_clearance_m")
+        self._both = both
         self._cand = np.flatnonzero(both)
         self._start_k = np.flatnonzero(starts.ravel()[self._cand])
         self._lab_b_grid = component_labels(m.plan_passable)
@@ -346,8 +347,7 @@ class GridNavEnv(gym.Env):
 
     def _labels_at(self, xy) -> tuple[int, int]:
         """Component labels (built, truth) of the passable cell nearest to ``xy`` (-1 when none near)."""
-        both = self.maps.plan_passable & self.maps.truth_passable
-        ij = nearest_passable(both, self.maps.cell_of(xy), 20)
+        ij = nearest_passable(self._both, self.maps.cell_of(xy), 20)
         if ij is None:
             return -1, -1
         return int(self._lab_b_grid[ij]), int(self._lab_t_grid[ij])
@@ -457,7 +457,7 @@ class GridNavEnv(gym.Env):
         rin = (rows >= 0) & (rows < h)
         cin = (cols >= 0) & (cols < w)
         cells = m.built[::-1][np.clip(rows, 0, h - 1)][:, np.clip(cols, 0, w - 1)]
-        palette = {FREE: (255, 255, 255), OCCUPIED: (0, 0, 0), -1: (200, 200, 200)}
+        palette = {FREE: (255, 255, 255), OCCUPIED: (0, 0, 0), UNKNOWN: (200, 200, 200)}
         for value, colour in palette.items():
             img[cells == value] = colour
         img[~(rin[:, None] & cin[None, :])] = (235, 235, 235)

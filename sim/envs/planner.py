@@ -24,7 +24,7 @@ import numpy as np
 from sim.envs import _kernels as K
 from sim.envs.nav_maps import NavMaps, nearest_passable
 
-__all__ = ["Plan", "plan_path", "clearance_cost", "truth_optimum_m", "AStarPursuit"]
+__all__ = ["Plan", "plan_path", "clearance_cost", "truth_optimum_m", "AStarPursuit", "arc_length"]
 
 
 @dataclass
@@ -37,8 +37,13 @@ class Plan:
     length_m: float
 
 
+def arc_length(xy: np.ndarray) -> np.ndarray:
+    """Cumulative arc length (m) at each vertex of an (n, 2) polyline, starting at 0."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+
+
 def _polyline_length(xy: np.ndarray) -> float:
-    return float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1))) if len(xy) > 1 else 0.0
+    return float(arc_length(xy)[-1])
 
 
 def clearance_cost(maps: NavMaps, weight: float = 2.0) -> np.ndarray:
@@ -81,7 +86,7 @@ def _smooth_resample(xy: np.ndarray, smooth_m: float, spacing_m: float, res: flo
     kernel = np.ones(2 * half + 1) / (2 * half + 1)
     sm = np.column_stack([np.convolve(pad[:, 0], kernel, "valid"), np.convolve(pad[:, 1], kernel, "valid")])
     sm[0], sm[-1] = xy[0], xy[-1]
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(sm, axis=0), axis=1))])
+    s = arc_length(sm)
     if s[-1] < 1e-9:
         return sm[[0, -1]]
     n = max(int(math.ceil(s[-1] / spacing_m)), 1)
@@ -153,7 +158,7 @@ class AStarPursuit:
         if self.plan is not None and len(self.plan.waypoints_xy) >= 2 and self.plan.length_m > 1e-6:
             wp = self.plan.waypoints_xy
             self._ctrl = RouteController(wp, self.speed_mps, self.lookahead_m, max_yaw_rate=self.max_yaw_rate)
-            s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(wp, axis=0), axis=1))])
+            s = arc_length(wp)
             ahead = wp[min(int(np.searchsorted(s, min(self.lookahead_m, s[-1]))), len(wp) - 1)]
             self._target_yaw = math.atan2(ahead[1] - pose[1], ahead[0] - pose[0])
             self._aligning = True

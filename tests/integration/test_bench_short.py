@@ -160,22 +160,22 @@ def test_table5_storage(corridor):
 # path over the truth optimum median 1.003 (narrow corridor) and 1.009 (loop corridor). The narrow corridor's
 # drifting seeds 1 and 2 (ATE 1.65 / 0.80 m) give 60 % and 60 %.
 
-@pytest.mark.slow
-@pytest.mark.xdist_group("bench_narrow_corridor_short")
-def test_astar_reaches_goals_on_the_built_narrow_corridor(corridor):
-    m = corridor.metrics
+def _assert_nav(m):
     assert m["nav_episodes"] == 50
     assert m["nav_success_rate"] >= 0.95 and m["nav_collision_rate"] <= 0.05, m
     assert 0.98 <= m["nav_path_ratio_median"] < 1.05
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_narrow_corridor_short")
+def test_astar_reaches_goals_on_the_built_narrow_corridor(corridor):
+    _assert_nav(corridor.metrics)
 
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("bench_loop_corridor_return_short")
 def test_astar_reaches_goals_on_the_built_loop_corridor(loop):
-    m = loop.metrics
-    assert m["nav_episodes"] == 50
-    assert m["nav_success_rate"] >= 0.95 and m["nav_collision_rate"] <= 0.05, m
-    assert 0.98 <= m["nav_path_ratio_median"] < 1.05
+    _assert_nav(loop.metrics)
 
 
 @pytest.mark.slow
