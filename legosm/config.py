@@ -128,6 +128,26 @@ class OdometryConfig(_Strict):
     10 / 100; the step gates below catch a diverging solve instead."""
     min_prev_corners: int = Field(default=10, ge=0)
     min_prev_surfs: int = Field(default=100, ge=0)
+    skip_steps_separately: bool = True
+    """Fewer than ``min_prev_surfs`` ground points in the reference skip step 1 only (its three parameters keep
+    the guess), fewer than ``min_prev_corners`` edges drop the edge terms of step 2 only. LeGO-LOAM (False)
+    skips the whole scan: the 1.8 m narrow corridor's floor gives < 100 ground points on its first 22 scans,
+    so the odometry kept its zero-motion guess while the crawler accelerated (1.0 m lost)."""
+    wall_planes: bool = True
+    """Step 2 (x, y, yaw) also matches the current non-ground less-flat points point-to-plane against the
+    previous scan's (PCA normals of ``wall_knn`` neighbours). LeGO-LOAM (False) uses edges only, which leaves
+    the travel along a smooth corridor to a few corners: odometry length error -5.5 .. -10.3 % on the narrow
+    corridor (seeds 0-4)."""
+    wall_knn: int = Field(default=5, ge=3)
+    wall_knn_radius_m: float = Field(default=1.0, gt=0)
+    """A reference point is a plane only when its ``wall_knn``-th neighbour is within this."""
+    wall_plane_tolerance_m: float = Field(default=0.05, gt=0)
+    wall_min_spread_m: float = Field(default=0.05, ge=0)
+    """The neighbours' spread (std) along their second principal direction is at least this, or the point is
+    no plane: a line of ring points gives a random normal about the line (measured: with only a relative
+    test, odometry length -26 % on narrow corridor seed 4)."""
+    wall_max_distance_m: float = Field(default=1.0, gt=0)
+    """A current point matches the nearest planar reference point within this distance."""
     max_step_m: float = Field(default=0.3, gt=0)
     max_step_deg: float = Field(default=5.0, gt=0)
     """A result further than this from the constant-velocity guess is rejected (the guess is
@@ -144,12 +164,17 @@ class MappingConfig(_Strict):
     keyframe_distance_m: float = Field(default=0.3, gt=0)
     keyframe_angle_deg: float | None = Field(default=None, gt=0)
     """Also start a keyframe after this much rotation (None: distance only, as LeGO-LOAM)."""
-    local_map: Literal["radius", "recent", "lego"] = "radius"
-    """Which keyframes make the local map: 'radius' = those within ``local_map_radius_m`` (newest per 1 m
-    voxel), with or without loop closure, as LIO-SAM; 'recent' = the last ``local_map_keyframes``; 'lego' =
-    LeGO-LOAM's rule, 'recent' when loop closure is on and 'radius' otherwise. With 'lego' the two-lap loop
-    corridor (euclidean) lost 0.6 m in its first lap on a plain 23 m straight (15 m of map is too short
-    there) and ICP then measured 8 of 140 loops against that bent stretch (up to 1.1 m / 8.5 deg off)."""
+    local_map: Literal["voxel", "radius", "recent", "lego"] = "voxel"
+    """Which map the scan is matched against. 'voxel' (default): world-frame voxel maps (corner / surf leaf)
+    of every keyframe's features where each voxel keeps the first keyframe's points, cropped to
+    ``local_map_radius_m`` (:class:`legosm.mapping.VoxelLocalMap`); a place is then fixed by its first view.
+    'radius' = the keyframes within ``local_map_radius_m``, newest per ``keypose_leaf_m`` voxel, as before
+    issue 17: with keyframes every 0.3 m in 1 m cells the cell under the robot kept switching to the newest,
+    drifting keyframe (narrow corridor ATE 0.04-2.75 m over seeds 0-4). 'recent' = the last
+    ``local_map_keyframes``; 'lego' = LeGO-LOAM's rule, 'recent' when loop closure is on and 'radius'
+    otherwise (two-lap loop corridor, euclidean: 0.6 m lost on a 23 m straight, 8 of 140 loops false)."""
+    local_map_recrop_m: float = Field(default=2.0, gt=0)
+    """'voxel': crop the map again around the robot after this much travel (also after every new keyframe)."""
     local_map_radius_m: float = Field(default=50.0, gt=0)
     local_map_keyframes: int = Field(default=50, ge=1)
     """With loop closure on, the local map is the last N keyframes; off, those within the radius."""

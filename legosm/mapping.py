@@ -17,7 +17,7 @@ from legosm.lie import pose_distance, residual_jacobian, se3_exp
 from legosm.types import Keyframe, transform_points
 from legosm.voxel import voxel_downsample
 
-__all__ = ["MapMatchResult", "ScanToMapMatcher", "LocalMap", "keyframe_due"]
+__all__ = ["MapMatchResult", "ScanToMapMatcher", "LocalMap", "VoxelLocalMap", "FirstComeVoxels", "keyframe_due"]
 
 
 @dataclass
@@ -212,3 +212,104 @@ class LocalMap:
         self._ids = ids
         self._clouds = (corner, surf)
         return corner, surf, True
+
+
+_KEY_BIAS = 1 << 20  # voxel indices within +-2^20 (+-210 km at 0.2 m) pack into one int64
+
+
+def _world_keys(xyz: np.ndarray, leaf_m: float) -> np.ndarray:
+    """(N,) int64 key of the world-fixed voxel (edge ``leaf_m``) of each point (world frame, metres)."""
+    ijk = np.floor(np.asarray(xyz, dtype=np.float64) / leaf_m).astype(np.int64) + _KEY_BIAS
+    return (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
+
+
+class FirstComeVoxels:
+    """A world-frame voxel map that keeps, per voxel, the centroid of the first cloud that reached it.
+
+    Later clouds only fill voxels still empty, so what the map says about a place is fixed by its first
+    observation and cannot be dragged along by the newest (drifting) keyframes (the idea of iVox in
+    Faster-LIO and of ikd-tree's insertion in FAST-LIO2: add where the map has nothing).
+    """
+
+    def __init__(self, leaf_m: float):
+        self.leaf_m = float(leaf_m)
+        self.clear()
+
+    def clear(self) -> None:
+        self._keys = np.zeros(0, dtype=np.int64)  # sorted
+        self._xyz = np.zeros((0, 3))               # in key order
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+    def insert(self, xyz_world: np.ndarray) -> int:
+        """Add the voxel centroids of ``xyz_world`` (N, 3) where the map is empty; returns how many."""
+        xyz = np.asarray(xyz_world, dtype=np.float64).reshape(-1, 3)
+        if len(xyz) == 0:
+            return 0
+        keys = _world_keys(xyz, self.leaf_m)
+        uk, inv = np.unique(keys, return_inverse=True)
+        inv = inv.reshape(-1)
+        cnt = np.bincount(inv, minlength=len(uk)).astype(np.float64)
+        cent = np.stack([np.bincount(inv, weights=xyz[:, a], minlength=len(uk)) for a in range(3)], axis=1)
+        cent /= cnt[:, None]
+        pos = np.searchsorted(self._keys, uk)
+        new = (pos >= len(self._keys)) | (self._keys[np.minimum(pos, len(self._keys) - 1)] != uk) \
+            if len(self._keys) else np.ones(len(uk), bool)
+        if not new.any():
+            return 0
+        self._keys = np.insert(self._keys, pos[new], uk[new])
+        self._xyz = np.insert(self._xyz, pos[new], cent[new], axis=0)
+        return int(np.count_nonzero(new))
+
+    def within(self, position: np.ndarray, radius_m: float) -> np.ndarray:
+        """(M, 3) voxel centroids within ``radius_m`` of ``position`` (world, metres)."""
+        if len(self._xyz) == 0:
+            return self._xyz
+        return self._xyz[np.sum((self._xyz - np.asarray(position)[None, :3]) ** 2, axis=1) <= radius_m**2]
+
+
+class VoxelLocalMap:
+    """The local map as first-come world voxel maps of the keyframes' corner and surf clouds (``local_map:
+    voxel``, the default), cropped to ``local_map_radius_m`` around the robot.
+
+    Keyframes are inserted in id order as they appear (only new ones: incremental); :meth:`clear` (after a
+    loop correction) re-inserts all of them under their corrected poses at the next :meth:`build`. The crop
+    is redone when a keyframe was inserted or the robot moved ``local_map_recrop_m`` since the last crop.
+
+    Why not the keyframe-selection map (``radius``): it kept the newest keyframe per 1 m cell while keyframes
+    come every 0.3 m, so the cell under the robot kept switching to the newest (drifting) keyframe and
+    scan-to-map degraded to scan-to-last-keyframe.
+    """
+
+    def __init__(self, cfg: MappingConfig | None = None):
+        self.cfg = cfg or MappingConfig()
+        self._corner = FirstComeVoxels(self.cfg.corner_leaf_m)
+        self._surf = FirstComeVoxels(self.cfg.surf_leaf_m)
+        self._inserted = 0
+        self._crop_at: np.ndarray | None = None
+        self._clouds = (np.zeros((0, 3)), np.zeros((0, 3)))
+
+    def clear(self) -> None:
+        self._corner.clear()
+        self._surf.clear()
+        self._inserted = 0
+        self._crop_at = None
+
+    def build(self, keyframes: list[Keyframe], position: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(corner_world, surf_world, changed): the local map around ``position`` (world, metres)."""
+        c = self.cfg
+        added = False
+        for kf in keyframes[self._inserted:]:
+            self._corner.insert(transform_points(kf.T_world_lidar, kf.corner))
+            self._surf.insert(transform_points(kf.T_world_lidar, kf.surf))
+            added = True
+        self._inserted = len(keyframes)
+        position = np.asarray(position, dtype=np.float64)[:3]
+        moved = self._crop_at is None or np.linalg.norm(position - self._crop_at) >= c.local_map_recrop_m
+        if not (added or moved):
+            return (*self._clouds, False)
+        self._crop_at = position.copy()
+        self._clouds = (self._corner.within(position, c.local_map_radius_m),
+                        self._surf.within(position, c.local_map_radius_m))
+        return (*self._clouds, True)

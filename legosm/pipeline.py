@@ -22,7 +22,7 @@ from legosm.frontend.odometry import ScanToScanOdometry
 from legosm.frontend.projection import project
 from legosm.frontend.segmentation import segment
 from legosm.lie import orthonormalize, pose_distance
-from legosm.mapping import LocalMap, ScanToMapMatcher, keyframe_due
+from legosm.mapping import LocalMap, ScanToMapMatcher, VoxelLocalMap, keyframe_due
 from legosm.sensors import SensorSpec, sensor_preset
 from legosm.types import SCAN_DTYPE, Keyframe, Trajectory, se3_inverse
 from legosm.voxel import voxel_downsample
@@ -92,8 +92,11 @@ class LegoSM:
         leaves = [d.points_leaf_m for d in self._detectors if getattr(d, "points_leaf_m", None)]
         leaves += [keyframe_points_leaf_m] if keyframe_points_leaf_m else []
         self._points_leaf = min(leaves, default=None)
-        recent = c.mapping.local_map == "recent" or (c.mapping.local_map == "lego" and bool(self._detectors))
-        self._local_map = LocalMap(c.mapping, recent=recent)
+        if c.mapping.local_map == "voxel":
+            self._local_map = VoxelLocalMap(c.mapping)
+        else:
+            recent = c.mapping.local_map == "recent" or (c.mapping.local_map == "lego" and bool(self._detectors))
+            self._local_map = LocalMap(c.mapping, recent=recent)
         self._graph = PoseGraph(c.backend)
         self.keyframes: list[Keyframe] = []
         self.loops: list = []
@@ -173,13 +176,17 @@ class LegoSM:
         t0 = time.perf_counter()
         prior = self._deskew_motion() if c.deskew.enabled else None
         sharp, flat = self._deskew_idx(cloud, feats.sharp, prior), self._deskew_idx(cloud, feats.flat, prior)
+        walls = None
+        if c.odometry.wall_planes:
+            ng = ~feats.less_flat_ground
+            walls = self._deskew(feats.less_flat_xyz[ng], feats.less_flat_time_s[ng], prior)
         tm["deskew"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         degenerate_odom = False
         if self._odometry.has_reference:
             guess = motion_per_period(self._motion, self._motion_dt, dt)
-            res = self._odometry.register(sharp, flat, guess)
+            res = self._odometry.register(sharp, flat, guess, walls)
             T_prev_cur = res.T_prev_cur
             degenerate_odom = any(res.degenerate)
         else:

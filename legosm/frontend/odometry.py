@@ -7,6 +7,16 @@ cloud). Perturbations are on the right, ``T <- T @ Exp(xi)``, ``xi = (rho, phi)`
 current lidar frame; step 1 solves (rho_z, phi_x, phi_y) from planes, step 2 (rho_x, rho_y,
 phi_z) from edges with step 1 fixed. Gauss-Newton with the degeneracy projection of Zhang et
 al. (2016) computed at the first iteration of each step.
+
+Where LeGO-LOAM's rules fail in corridors this module departs from them (each switchable in
+:class:`~legosm.config.OdometryConfig`, the original kept as an option):
+
+* ``wall_planes``: step 2 also matches the non-ground planar points (walls, end walls, doors) point-to-plane
+  against the previous non-ground less-flat cloud, normals from a PCA of each reference point's neighbours.
+  LeGO-LOAM's step 2 sees edges only, so in a smooth corridor nothing observes the travel but a few corners
+  and the odometry under-counted 5-10 % of every step.
+* The reference-count rule skips each step on its own: with fewer than ``min_prev_surfs`` ground points only
+  step 1 keeps its guess (LeGO-LOAM skips the whole scan, and a 1.8 m corridor's floor gives < 100 points).
 """
 from __future__ import annotations
 
@@ -104,6 +114,8 @@ class ScanToScanOdometry:
         self.cfg = cfg or OdometryConfig()
         self._edge = None
         self._surf = None
+        self._wall = None
+        self._edge_ok = True
 
     def set_reference(self, less_sharp_xyz, less_sharp_ring, less_flat_xyz, less_flat_ring,
                       less_flat_ground=None) -> None:
@@ -114,10 +126,37 @@ class ScanToScanOdometry:
         plane triple reaches into a wall tilts roll and pitch (0.1 deg per scan measured).
         """
         self._edge = self._index(less_sharp_xyz, less_sharp_ring)
+        self._wall = None
         if less_flat_ground is not None:
             g = np.asarray(less_flat_ground, dtype=bool)
+            if self.cfg.wall_planes:
+                self._wall = self._planes_of(np.asarray(less_flat_xyz, dtype=np.float64).reshape(-1, 3)[~g])
             less_flat_xyz, less_flat_ring = np.asarray(less_flat_xyz)[g], np.asarray(less_flat_ring)[g]
         self._surf = self._index(less_flat_xyz, less_flat_ring)
+
+    def _planes_of(self, xyz: np.ndarray):
+        """(points, unit normals, tree) of the reference points whose ``wall_knn`` neighbours form a plane:
+        PCA normal, every neighbour within ``wall_plane_tolerance_m`` of it and spread in two directions."""
+        c = self.cfg
+        if len(xyz) < c.wall_knn:
+            return None
+        tree = cKDTree(xyz)
+        d, idx = tree.query(xyz, k=c.wall_knn)
+        nb = xyz[idx]
+        mu = nb.mean(axis=1)
+        X = nb - mu[:, None]
+        lam, V = np.linalg.eigh(np.einsum("nki,nkj->nij", X, X))
+        n = V[:, :, 0]
+        resid = np.abs(np.einsum("nkj,nj->nk", X, n))
+        # Spread in two directions, in absolute terms: near a wall the nearest neighbours are often one column
+        # of ring points (a vertical line whose jitter is the voxel lattice, fixed to the sensor); a normal fitted
+        # to that is random about the line, and those random normals pulled every step towards zero motion.
+        ok = (d[:, -1] < c.wall_knn_radius_m) & np.all(resid <= c.wall_plane_tolerance_m, axis=1) \
+            & (lam[:, 1] > 9.0 * lam[:, 0]) & (lam[:, 1] >= c.wall_knn * c.wall_min_spread_m ** 2)
+        if np.count_nonzero(ok) < c.min_correspondences:
+            return None
+        p, n = xyz[ok], n[ok]
+        return p, n, cKDTree(p)
 
     @staticmethod
     def _index(xyz, ring):
@@ -173,18 +212,29 @@ class ScanToScanOdometry:
         m = idx[sel, np.argmax(other[sel], axis=1)]
         return sel, xyz[j[sel]], xyz[l], xyz[m]
 
+    def _wall_corr(self, q: np.ndarray):
+        """Query indices, reference points and normals of the nearest planar reference point (within 1 m)."""
+        p, n, tree = self._wall
+        d, j = tree.query(q, k=1, distance_upper_bound=self.cfg.wall_max_distance_m)
+        sel = np.nonzero(np.isfinite(d))[0]
+        return sel, p[j[sel]], n[j[sel]]
+
     # ------------------------------------------------------------------ solve
 
-    def _step(self, T: np.ndarray, p: np.ndarray, kind: str, params: np.ndarray):
+    def _step(self, T: np.ndarray, p: np.ndarray, kind: str, params: np.ndarray, walls: np.ndarray | None = None):
         cfg = self.cfg
         P = None
         min_eig, degenerate, n_corr, it = np.nan, False, 0, 0
-        corr = None
+        corr = wcorr = None
+        use_edges = len(p) > 0 and (kind == "plane" or self._edge_ok)
         for it in range(cfg.max_iterations):
             R, t = T[:3, :3], T[:3, 3]
             q = p @ R.T + t
+            qw = walls @ R.T + t if walls is not None else None
             if it % cfg.correspondence_every == 0 or corr is None:
-                corr = self._edge_corr(q) if kind == "edge" else self._plane_corr(q)
+                corr = (self._edge_corr(q) if kind == "edge" else self._plane_corr(q)) if use_edges \
+                    else (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)))
+                wcorr = self._wall_corr(qw) if qw is not None else None
                 P = None  # new correspondences, new conditioning: recompute the projection
             sel = corr[0]
             qs = q[sel]
@@ -195,15 +245,23 @@ class ScanToScanOdometry:
             else:
                 d, g, ok = point_to_plane(qs, corr[1], corr[2], corr[3])
                 scale = np.sqrt(np.maximum(np.linalg.norm(p[sel], axis=1), 1e-9))
+            src = p[sel]
+            if wcorr is not None and len(wcorr[0]):
+                ws = wcorr[0]
+                dw = np.sum(wcorr[2] * (qw[ws] - wcorr[1]), axis=1)
+                d, g = np.concatenate([d, dw]), np.concatenate([g, wcorr[2]])
+                ok = np.concatenate([ok, np.ones(len(ws), bool)])
+                scale = np.concatenate([scale, np.sqrt(np.maximum(np.linalg.norm(walls[ws], axis=1), 1e-9))])
+                src = np.concatenate([src, walls[ws]])
             if it >= cfg.weight_after_iteration:
                 s = 1.0 - cfg.weight_slope * np.abs(d) / scale
             else:
-                s = np.ones(len(sel))
+                s = np.ones(len(d))
             ok &= s > cfg.weight_min
             n_corr = int(ok.sum())
             if n_corr < cfg.min_correspondences:
                 continue
-            J = residual_jacobian(g[ok], R, p[sel][ok])[:, params] * s[ok, None]
+            J = residual_jacobian(g[ok], R, src[ok])[:, params] * s[ok, None]
             r = d[ok] * s[ok]
             if P is None:
                 # LeGO-LOAM computes P once at iteration 0. Correspondences found later can be
@@ -223,20 +281,33 @@ class ScanToScanOdometry:
                 break
         return T, min_eig, degenerate, n_corr, it + 1
 
-    def register(self, sharp_xyz, flat_xyz, T_guess: np.ndarray) -> OdometryResult:
-        """T_prev_cur from the current sharp (edge) and flat (ground) features, metres, current frame."""
+    def register(self, sharp_xyz, flat_xyz, T_guess: np.ndarray, wall_xyz=None) -> OdometryResult:
+        """T_prev_cur from the current sharp (edge) and flat (ground) features, metres, current frame;
+        ``wall_xyz``: the current non-ground planar points for step 2 (``wall_planes``)."""
         T = np.array(T_guess, dtype=np.float64)
-        if not self.has_reference or len(self._edge[0]) < self.cfg.min_prev_corners \
-                or len(self._surf[0]) < self.cfg.min_prev_surfs:
+        if not self.has_reference:
             return OdometryResult(T, ok=False)
+        c = self.cfg
         flat = np.asarray(flat_xyz, dtype=np.float64).reshape(-1, 3)
         sharp = np.asarray(sharp_xyz, dtype=np.float64).reshape(-1, 3)
+        walls = None
+        if self._wall is not None and wall_xyz is not None and len(wall_xyz):
+            walls = np.asarray(wall_xyz, dtype=np.float64).reshape(-1, 3)
+        self._edge_ok = len(self._edge[0]) >= c.min_prev_corners and len(self._edge[0]) > 0
+        plane_ok = len(self._surf[0]) >= c.min_prev_surfs and len(self._surf[0]) > 0
+        if c.skip_steps_separately:
+            run1, run2 = plane_ok and len(flat) > 0, (self._edge_ok and len(sharp) > 0) or walls is not None
+        else:  # LeGO-LOAM: too few corners or ground points in the reference skips the whole scan
+            run1 = run2 = plane_ok and self._edge_ok
+            run1, run2 = run1 and len(flat) > 0, run2 and (len(sharp) > 0 or walls is not None)
+        if not (run1 or run2):
+            return OdometryResult(T, ok=False)
         e1 = (np.nan, False, 0, 0)
-        if len(flat):
+        if run1:
             T, *e1 = self._step(T, flat, "plane", STEP1)
         e2 = (np.nan, False, 0, 0)
-        if len(sharp):
-            T, *e2 = self._step(T, sharp, "edge", STEP2)
+        if run2:
+            T, *e2 = self._step(T, sharp if self._edge_ok else np.zeros((0, 3)), "edge", STEP2, walls)
         moved_m, turned_deg = pose_distance(T_guess, T)
         if moved_m > self.cfg.max_step_m or turned_deg > self.cfg.max_step_deg:
             # A jump no crawler makes between two sweeps: a diverged solve, keep the motion model.
