@@ -7,7 +7,9 @@ Sequences are simulated once into ``runs/seq/<scenario>_s<seed>`` (seeded: ident
 reused; the SLAM runs without map products (trajectory accuracy only), one thread per process. ``--set`` takes
 dotted SLAM-config overrides (YAML values). Prints one row per run and the worst per scenario:
 ATE RMSE (SE(3)-aligned) in m and % of the true path, length deviation %, odometry (front end alone, as
-integrated by the pipeline) ATE and length error %, loops accepted / false (0.5 m / 2 deg from truth), scans/s.
+integrated by the pipeline) ATE and length error %, loops accepted / false (0.5 m / 2 deg from truth), scans/s;
+with ``--peers kiss-icp,genz-icp`` each peer's ATE on the same scans (same first-pose anchoring) and how many seeds
+LegoSM beats it on.
 """
 from __future__ import annotations
 
@@ -63,7 +65,7 @@ def sequence(name: str, seed: int) -> Path:
 
 
 def one(job) -> dict:
-    name, seed, tree = job
+    name, seed, tree, peers = job
     from legosm.config import LegoSMConfig
     from legosm.io.sequence import SequenceReader
     from legosm.metrics.trajectory import ate
@@ -85,6 +87,12 @@ def one(job) -> dict:
            "scans_per_s": res.timing["scans_per_s"], "loops": len(res.loops),
            "loops_false": int(np.count_nonzero((err_m > 0.5) | (err_deg > 2.0)))}
     row["ate_pct"] = 100 * row["ate_m"] / Lg
+    if peers:
+        from sim.peers import run_peer
+
+        for pname in peers:
+            traj, _ = run_peer(pname, seq, gt.poses[0])
+            row[f"{pname}_ate_m"] = ate(gt, traj).rmse
     return row
 
 
@@ -102,10 +110,12 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], help="dotted SLAM-config override, e.g. mapping.knn=5")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--peers", default="", help="comma-separated peers to run on the same scans (kiss-icp,genz-icp)")
     args = ap.parse_args()
     tree = overrides(args.set)
-    jobs = [(n, s, tree) for n in args.scenarios.split(",") for s in parse_seeds(args.seeds)]
-    for n, s, _ in jobs:  # simulate serially first (the simulator uses both cores itself)
+    peers = [p for p in args.peers.split(",") if p]
+    jobs = [(n, s, tree, peers) for n in args.scenarios.split(",") for s in parse_seeds(args.seeds)]
+    for n, s, *_ in jobs:  # simulate serially first (the simulator uses both cores itself)
         sequence(n, s)
     with ProcessPoolExecutor(args.jobs) as ex:
         rows = list(ex.map(one, jobs))
@@ -115,12 +125,14 @@ def main() -> None:
     for r in rows:
         print(f"{r['scenario']:28s} {r['seed']:4d} {r['path_m']:6.1f} {r['ate_m']:8.4f} {r['ate_pct']:6.3f} "
               f"{r['len_dev_pct']:+7.3f} {r['odo_ate_m']:7.3f} {r['odo_len_pct']:+7.2f} {r['loops']:5d} "
-              f"{r['loops_false']:5d} {r['scans_per_s']:5.1f}")
+              f"{r['loops_false']:5d} {r['scans_per_s']:5.1f}"
+              + "".join(f"  {p} {r[p + '_ate_m']:.4f}" for p in peers))
     for n in dict.fromkeys(r["scenario"] for r in rows):
         rs = [r for r in rows if r["scenario"] == n]
         print(f"worst {n:22s} ATE {max(r['ate_pct'] for r in rs):.3f} %  len {max(abs(r['len_dev_pct']) for r in rs):.3f} %"
               f"  odo len {max(abs(r['odo_len_pct']) for r in rs):.2f} %  false {sum(r['loops_false'] for r in rs)}"
-              f"  min sc/s {min(r['scans_per_s'] for r in rs):.1f}")
+              f"  min sc/s {min(r['scans_per_s'] for r in rs):.1f}"
+              + "".join(f"  beats {p} {sum(r['ate_m'] < r[p + '_ate_m'] for r in rs)}/{len(rs)}" for p in peers))
     if args.json:
         args.json.write_text(json.dumps({"overrides": tree, "rows": rows}, indent=1))
 

@@ -126,6 +126,12 @@ class OdometryConfig(_Strict):
     walls) and projecting it out lets the distance travelled drift freely. Measured with parallel_ratio 0.008
     (odometry / mapping thresholds): narrow corridor short ATE 0.041 m at 0 / 0, 0.228 m at 1 / 5, 1.19 m at
     10 / 100; the step gates below catch a diverging solve instead."""
+    prior_weight: float = Field(default=10.0, ge=0)
+    """Weight of a pull towards the constant-velocity guess in each step's normal equations (0: none, as
+    LeGO-LOAM). Directions whose information eigenvalue is far above it follow the scans; weaker ones stay
+    near the guess instead of wandering: a soft degeneracy projection, on the scale of LeGO-LOAM's eigenvalue
+    threshold 10. Measured (narrow corridor seed 0, odometry alone): at 0 one diverged step (-0.7 m) became
+    the constant-velocity guess that the step gate then kept for 60 scans (odometry path +115 %)."""
     min_prev_corners: int = Field(default=10, ge=0)
     min_prev_surfs: int = Field(default=100, ge=0)
     skip_steps_separately: bool = True
@@ -138,7 +144,11 @@ class OdometryConfig(_Strict):
     previous scan's (PCA normals of ``wall_knn`` neighbours). LeGO-LOAM (False) uses edges only, which leaves
     the travel along a smooth corridor to a few corners: odometry length error -5.5 .. -10.3 % on the narrow
     corridor (seeds 0-4)."""
-    wall_knn: int = Field(default=5, ge=3)
+    wall_knn: int = Field(default=20, ge=3)
+    """Neighbours of a reference point for its plane normal. On a wall parallel to the motion every beam hits
+    the same sensor-relative spot each sweep, so any along-track tilt of a normal pulls the step towards zero
+    motion; 20 neighbours (about 1 m of wall) make that bias vanish on the narrow corridor where 5 measured
+    -1.5 cm per 8 cm step."""
     wall_knn_radius_m: float = Field(default=1.0, gt=0)
     """A reference point is a plane only when its ``wall_knn``-th neighbour is within this."""
     wall_plane_tolerance_m: float = Field(default=0.05, gt=0)
@@ -146,6 +156,8 @@ class OdometryConfig(_Strict):
     """The neighbours' spread (std) along their second principal direction is at least this, or the point is
     no plane: a line of ring points gives a random normal about the line (measured: with only a relative
     test, odometry length -26 % on narrow corridor seed 4)."""
+    wall_robust_m: float = Field(default=0.1, gt=0)
+    """Scale of the Cauchy weight of the wall terms (applied from the first iteration)."""
     wall_max_distance_m: float = Field(default=1.0, gt=0)
     """A current point matches the nearest planar reference point within this distance."""
     max_step_m: float = Field(default=0.3, gt=0)

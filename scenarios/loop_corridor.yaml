@@ -13,3 +13,13 @@ lidar:
   model: vlp16
 slam:
   loop_method: both
+
+# Goals (issue 17): the accuracy a user of the map needs, written by hand, never fitted to a measured run
+# (every bound binds the worst seed). Regressions against the last measured state are a separate check:
+# `legosm-bench regress --baseline OLD/summary.json`. Map-accuracy goals (grid IoU / recall) follow with
+# issue 22; until then a baseline guards them.
+expect:
+  ate_rmse_pct: {max: 0.3}      # 3 mm per metre travelled: a fitting placed within ~10 cm anywhere on the route
+  length_error_pct: {max: 0.5}  # the paper's Table 1 criterion: surveyed route length within 0.5 %
+  loops_false: {max: 0}         # one false loop bends the whole map
+  loops_true: {min: 1}          # the revisit must be recognised: that is what loop closure is for

@@ -20,24 +20,12 @@ lidar:
 slam:
   loop_method: both
 
-# Pass thresholds, set 2026-12-15 from `legosm-bench regress --seeds 3` (seeds 0, 1, 2) by the fixed margins of
-# benchmarks/expect_from_regress.py (errors: worst x 1.25; scores: worst - 0.03; false loops and ghosts: worst).
-# Measured median / worst: ate_rmse_m 0.5782 / 2.975, ate_max_m 0.8918 / 10.67, end_drift_m 0.2971 / 19.27,
-#   loops_false 0 / 0, dynamic_ghost_cells 0 / 0, grid_iou 0.09287 / 0.08507,
-#   grid_precision 0.6019 / 0.4146, grid_recall 0.5606 / 0.3552,
-#   static_obstacle_recall 0.5606 / 0.3552.
-# Seed 1 finds no loop and ends 19 m off (ATE 2.98 m); seeds 0 and 2 close the lap (9 and 7 loops, all true,
-# ATE 0.58 and 0.27 m). So loops_true and loop_recall carry no bound yet: the worst seed has none.
-# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
-#   2026-12-15 on the same regression runs, seeds 0-2): 0.64, 0.60, 1.00; bound worst - 0.03.
+# Goals (issue 17): the accuracy a user of the map needs, written by hand, never fitted to a measured run
+# (every bound binds the worst seed). Regressions against the last measured state are a separate check:
+# `legosm-bench regress --baseline OLD/summary.json`. Map-accuracy goals (grid IoU / recall) follow with
+# issue 22; until then a baseline guards them.
 expect:
-  ate_rmse_m: {max: 3.8}
-  ate_max_m: {max: 14}
-  end_drift_m: {max: 25}
-  loops_false: {max: 0}
-  dynamic_ghost_cells: {max: 0}
-  grid_iou: {min: 0.05}
-  grid_precision: {min: 0.38}
-  grid_recall: {min: 0.32}
-  static_obstacle_recall: {min: 0.32}
-  nav_success_rate: {min: 0.57}
+  ate_rmse_pct: {max: 1.0}      # dusty LiDAR: 1 % of the path, still enough to find the way back
+  length_error_pct: {max: 0.5}  # the paper's Table 1 criterion: surveyed route length within 0.5 %
+  loops_false: {max: 0}         # one false loop bends the whole map
+  loops_true: {min: 1}          # the lap closes at every seed, or the drift stays in the map

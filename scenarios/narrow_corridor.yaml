@@ -20,24 +20,13 @@ pedestrians:
 slam:
   loop_method: both
 
-# Pass thresholds, set 2026-12-15 from `legosm-bench regress --seeds 3` (seeds 0, 1, 2) by the fixed margins of
-# benchmarks/expect_from_regress.py (errors: worst x 1.25; scores: worst - 0.03; false loops and ghosts: worst).
-# Measured median / worst: ate_rmse_m 0.08574 / 0.3052, ate_max_m 0.3314 / 0.6482, end_drift_m 0.1724 / 0.3677,
-#   loops_false 0 / 0, dynamic_ghost_cells 0 / 0, loops_true 11 / 9,
-#   loop_recall 0.5 / 0.5, grid_iou 0.809 / 0.7498, grid_precision 0.9557 / 0.9012,
-#   grid_recall 0.9956 / 0.9474, static_obstacle_recall 0.8916 / 0.4048.
-# nav_success_rate (A* + pure pursuit on the built grid, 50 episodes, collisions on truth; measured
-#   2026-12-15 on the same regression runs, seeds 0-2): 1.00, 1.00, 0.70; bound worst - 0.03.
+# Goals (issue 17): the accuracy a user of the map needs, written by hand, never fitted to a measured run
+# (every bound binds the worst seed). Regressions against the last measured state are a separate check:
+# `legosm-bench regress --baseline OLD/summary.json`. Map-accuracy goals (grid IoU / recall) follow with
+# issue 22; until then a baseline guards them.
 expect:
-  ate_rmse_m: {max: 0.39}
-  ate_max_m: {max: 0.82}
-  end_drift_m: {max: 0.46}
-  loops_false: {max: 0}
-  dynamic_ghost_cells: {max: 0}
-  loops_true: {min: 1}
-  loop_recall: {min: 0.4}
-  grid_iou: {min: 0.71}
-  grid_precision: {min: 0.87}
-  grid_recall: {min: 0.91}
-  static_obstacle_recall: {min: 0.37}
-  nav_success_rate: {min: 0.67}
+  ate_rmse_pct: {max: 0.3}      # 3 mm per metre travelled: a fitting placed within ~10 cm anywhere on the route
+  length_error_pct: {max: 0.5}  # the paper's Table 1 criterion: surveyed route length within 0.5 %
+  loops_false: {max: 0}         # one false loop bends the whole map
+  nav_success_rate: {min: 0.95} # a crawler planning on the built grid reaches 95 % of its goals (truth-judged)
+  dimension_error_max_m: {max: 0.02}  # Table 4: corridor and obstacles A/B/C within 2 cm

@@ -158,6 +158,8 @@ def run_metrics(seq, slam_result, out: Path, sim_summary=None, truth=None) -> tu
     m: dict = {"alignment": ALIGNMENT_NOTE}
     m.update(trajectory_metrics(gt, est))
     m["odometry_ate_rmse_m"] = ate(gt, slam_result.odometry).rmse
+    L = gt.path_length()
+    m["odometry_length_error_pct"] = 100.0 * abs(slam_result.odometry.path_length() - L) / L if L > 0 else None
     loop_m, loop_true, (loops, pairs) = _loop_metrics(out / "loops.csv", gt)
     m.update(loop_m)
     m["truth_loop_pairs"] = len(pairs)
@@ -179,6 +181,7 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
     m.update({f"{k}_as_built": None for k in _MAP_KEYS})
     m.update(storage_bytes(out))
     m["dimensions"] = {}
+    m["dimension_error_max_m"] = None
     products = slam_result.maps
     if products is None:
         return m
@@ -193,6 +196,9 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
     m.update({k: s[k] for k in _MAP_KEYS})
     m.update({f"{k}_as_built": built[k] for k in _MAP_KEYS})
     m["dimensions"] = s["dimensions"]
+    errs = [abs(float(d[k])) for d in s["dimensions"].values() for k in ("length_error_m", "width_error_m")
+            if d.get(k) is not None and math.isfinite(float(d[k]))]
+    m["dimension_error_max_m"] = max(errs) if errs else None
     m["map_build_s"] = float(sum(products.timing_s.values()))
     m["map_score_s"] = time.perf_counter() - t0
     art["aligned_grid"] = aligned.grid
@@ -261,8 +267,11 @@ def _move_up(src: Path, dst: Path) -> None:
 
 
 def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool = False, peers=(),
-              progress: bool = True, overwrite: bool = False, console=None) -> BenchResult:
-    """Run ``scenario`` (a path or a :class:`sim.scenario.Scenario`) end to end into ``out``; see the module doc."""
+              progress: bool = True, overwrite: bool = False, console=None,
+              slam_overrides: dict | None = None) -> BenchResult:
+    """Run ``scenario`` (a path or a :class:`sim.scenario.Scenario`) end to end into ``out``; see the module doc.
+
+    ``slam_overrides`` (nested dict of SLAM config sections) is merged over the scenario's SLAM settings."""
     from rich.console import Console
 
     from legosm.config import LegoSMConfig
@@ -291,6 +300,7 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
         seq = SequenceReader(tmp / "sequence")
         gt = seq.ground_truth
         cfg = LegoSMConfig().with_overrides({"loop": {"method": sc.slam.loop_method}})
+        cfg = cfg.with_overrides(slam_overrides, source="--set")
         with phase("slam", spinner=False):
             res = run_slam(seq, tmp / "slam", cfg, progress=progress, initial_pose=gt.poses[0],
                            extra_config={"initial_pose": "ground truth (bench)", "scenario": sc.name,
@@ -321,6 +331,7 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
                 traj, sps = run_peer(name, seq, gt.poses[0])
                 write_tum(tmp / f"peer_{name}.tum", traj)
                 peer_rows[name] = {**trajectory_metrics(gt, traj), "scans_per_s": sps}
+                metrics[f"peer_{name}_ate_rmse_m"] = peer_rows[name]["ate_rmse_m"]
                 art.setdefault("peers", {})[name] = traj
         if peer_rows:
             metrics["peers"] = peer_rows
@@ -363,8 +374,10 @@ def _figures(out: Path, gt, res, art: dict) -> list[str]:
 
 REPORT_ROWS = [
     ("Trajectory (Tables 1-2)", ["ate_rmse_m", "ate_mean_m", "ate_median_m", "ate_std_m", "ate_min_m", "ate_max_m",
-                                 "ate_rmse_unaligned_m", "odometry_ate_rmse_m", "rpe_trans_rmse_m",
+                                 "ate_rmse_unaligned_m", "ate_rmse_pct", "odometry_ate_rmse_m",
+                                 "odometry_length_error_pct", "rpe_trans_rmse_m",
                                  "rpe_rot_rmse_deg", "length_gt_m", "length_est_m", "length_deviation_m",
+                                 "length_error_pct",
                                  "kitti_trans_pct", "kitti_rot_deg_per_100m", "kitti_segments"]),
     ("Return to start (Table 3)", ["end_drift_m", "end_drift_deg", "return_x_m", "return_y_m", "return_z_m",
                                    "return_roll_deg", "return_pitch_deg", "return_yaw_deg"]),

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from legosm.errors import LegosmError
+from sim.peers import PEERS
 
 PROG = "legosm-bench"
 
@@ -99,6 +100,7 @@ def _cmd_run(args) -> int:
 
     console = _console()
     res = run_bench(args.scenario, args.out, seed=args.seed, rerun=args.rerun, peers=args.peer or (),
+                    slam_overrides=_set_overrides(args.set),
                     progress=not args.quiet, overwrite=args.force)
     _print_run(res, console)
     failed = [c for c in res.checks if not c.passed]
@@ -129,6 +131,25 @@ def _default_scenarios() -> list[Path]:
     return found
 
 
+def _set_overrides(items) -> dict:
+    """``["a.b=1", ...]`` -> nested dict; values parsed as YAML. Errors name the item."""
+    import yaml
+
+    tree: dict = {}
+    for item in items or ():
+        key, eq, val = item.partition("=")
+        if not eq or not key or any(not k for k in key.split(".")):
+            raise LegosmError(f"--set {item!r}: expected KEY=VALUE with a dotted config key, e.g. mapping.knn=8")
+        node = tree
+        *head, last = key.split(".")
+        for h in head:
+            node = node.setdefault(h, {})
+            if not isinstance(node, dict):
+                raise LegosmError(f"--set {item!r}: {h} is set to a value and used as a section")
+        node[last] = yaml.safe_load(val)
+    return tree
+
+
 def _cmd_regress(args) -> int:
     from rich.table import Table
 
@@ -137,7 +158,9 @@ def _cmd_regress(args) -> int:
 
     console = _console()
     scenarios = [Path(p) for p in args.scenarios] or _default_scenarios()
-    res = regress(scenarios, _seeds(args.seeds), args.out, jobs=args.jobs, progress=not args.quiet)
+    res = regress(scenarios, _seeds(args.seeds), args.out, jobs=args.jobs, progress=not args.quiet,
+                  peers=tuple(args.peer or ()), slam_overrides=_set_overrides(args.set),
+                  baseline=args.baseline, write_baseline=args.write_baseline)
     t = Table(title=f"regression over seeds {args.seeds}: {res.out}/summary.md")
     for c in ("scenario", "metric", "median", "worst", "bound", "result"):
         t.add_column(c, justify="left" if c in ("scenario", "metric", "bound") else "right")
@@ -159,7 +182,13 @@ def _cmd_regress(args) -> int:
                       f"bound {c['bound']}", file=sys.stderr)
         for seed, err in (s.get("errors") or {}).items():
             print(f"{PROG}: run failed: {name} seed {seed}: {err}", file=sys.stderr)
-    return 0 if res.passed else 1
+    for r in res.regressions:
+        print(f"{PROG}: regression against {args.baseline}: {r.line()}", file=sys.stderr)
+    if args.baseline and not res.regressions:
+        print(f"baseline {args.baseline}: no metric worse than its tolerance")
+    if args.write_baseline:
+        print(f"baseline written: {args.write_baseline}")
+    return 0 if res.passed and not res.regressions else 1
 
 
 def _cmd_view(args) -> int:
@@ -347,7 +376,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output run folder (written atomically)")
     r.add_argument("--seed", type=int, help="seed (overrides the scenario's)")
     r.add_argument("--rerun", action="store_true", help="also write run.rrd for the rerun viewer")
-    r.add_argument("--peer", action="append", choices=("kiss-icp",),
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="SLAM config override, dotted key, YAML value (e.g. mapping.keyframe_distance_m=1.0)")
+    r.add_argument("--peer", action="append", choices=PEERS,
                    help="also run this odometry on the same scans and add its metrics as a column")
     r.add_argument("--force", action="store_true", help="replace an existing output folder")
     r.add_argument("--quiet", action="store_true", help="no progress display")
@@ -364,6 +395,15 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seeds", default="3", help="a count (3 = seeds 0,1,2) or a list (0,4,7); default 3")
     g.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2)), help="parallel runs (default: cores)")
     g.add_argument("--out", required=True, help="output folder")
+    g.add_argument("--peer", action="append", choices=PEERS,
+                   help="also run this peer odometry in every run (its ATE becomes peer_<name>_ate_rmse_m)")
+    g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="SLAM config override for every run, dotted key, YAML value (e.g. mapping.knn=8)")
+    g.add_argument("--baseline", type=Path, metavar="SUMMARY_JSON",
+                   help="fail (exit 1) when a metric is worse than this stored baseline by more than its tolerance "
+                        "(the baseline's seed-to-seed spread or the metric's noise margin, whichever is larger)")
+    g.add_argument("--write-baseline", type=Path, metavar="FILE",
+                   help="store this regression's per-metric statistics as a baseline file")
     g.add_argument("--quiet", action="store_true", help="no progress display")
     g.set_defaults(func=_cmd_regress)
 

@@ -7,6 +7,14 @@ recall / precision / IoU / speed) and checks the scenario's ``expect`` threshold
 names (``over: median | worst``). Writes ``OUT/summary.json`` and ``OUT/summary.md``. A run that raises
 counts as a failure of its scenario. The scans and trajectories are deterministic per seed, so re-running
 gives the same numbers except the timing metrics (``scans_per_s``, ``sim_realtime_factor``).
+
+``expect`` states goals (what a user needs); regression detection against the last measured state is a
+separate check: ``baseline=`` a stored summary (``write_baseline=`` writes one, format ``legosm-baseline/1``;
+a ``summary.json`` works too). A metric **regresses** when its median or its worst over the seeds is worse
+than the baseline's by more than its tolerance, the largest of: the baseline's seed-to-seed spread (sample
+standard deviation of the per-seed values), the metric's absolute noise margin and its relative margin times
+the baseline value (:data:`NOISE_MARGINS`, default 0 and 5 %). Timing metrics are not compared (machine
+dependent). "Worse" follows :data:`HIGHER_IS_BETTER`; signed errors compare by magnitude.
 """
 from __future__ import annotations
 
@@ -20,13 +28,27 @@ from pathlib import Path
 
 import numpy as np
 
+from legosm.errors import LegosmError
 from sim.bench import METRICS_FILE, Check, check_expect, fmt_value, json_safe
 
-__all__ = ["RegressResult", "regress", "SUMMARY_KEYS", "HIGHER_IS_BETTER"]
+__all__ = ["RegressResult", "Regression", "regress", "compare_baseline", "baseline_doc", "SUMMARY_KEYS",
+           "HIGHER_IS_BETTER", "NOISE_MARGINS", "BASELINE_FORMAT"]
+
+BASELINE_FORMAT = "legosm-baseline/1"
+#: metric -> (absolute margin, relative margin) of the baseline comparison; others: (0, 0.05).
+NOISE_MARGINS = {
+    "ate_rmse_m": (0.002, 0.10), "ate_max_m": (0.005, 0.10), "end_drift_m": (0.005, 0.10),
+    "rpe_trans_rmse_m": (0.0005, 0.10), "length_deviation_m": (0.01, 0.10),
+    "loops_accepted": (2, 0.10), "loops_false": (0, 0.0), "loop_recall": (0.0, 0.0),
+    "dynamic_ghost_cells": (1, 0.0), "grid_iou": (0.01, 0.0), "grid_precision": (0.01, 0.0),
+    "grid_recall": (0.01, 0.0), "static_obstacle_recall": (0.02, 0.0), "nav_success_rate": (0.04, 0.0),
+    "nav_collision_rate": (0.04, 0.0)}
+#: Metrics never compared against a baseline (they measure the machine, not the SLAM).
+TIMING_KEYS = frozenset({"scans_per_s", "sim_realtime_factor", "wall_s"})
 
 #: Metrics summarised for every scenario, besides those its ``expect`` names.
-SUMMARY_KEYS = ("ate_rmse_m", "ate_max_m", "rpe_trans_rmse_m", "end_drift_m", "length_deviation_m",
-                "loops_accepted", "loops_false", "loop_recall", "grid_iou", "grid_precision", "grid_recall",
+SUMMARY_KEYS = ("ate_rmse_m", "ate_rmse_pct", "ate_max_m", "rpe_trans_rmse_m", "end_drift_m", "length_deviation_m",
+                "length_error_pct", "odometry_length_error_pct", "loops_accepted", "loops_true", "loops_false", "loop_recall", "grid_iou", "grid_precision", "grid_recall",
                 "dynamic_ghost_cells", "static_obstacle_recall", "nav_success_rate", "nav_collision_rate",
                 "scans_per_s")
 #: Metrics where larger is better (their worst value over seeds is the smallest).
@@ -43,16 +65,96 @@ class RegressResult:
     out: Path
     scenarios: dict
     passed: bool
+    regressions: list = None  # Regression rows against the baseline (empty without one)
+
+    def __post_init__(self):
+        self.regressions = list(self.regressions or [])
+
+
+@dataclass(frozen=True)
+class Regression:
+    """One metric of one scenario worse than the baseline by more than its tolerance."""
+
+    scenario: str
+    metric: str
+    stat: str  # 'median' or 'worst'
+    value: float
+    baseline: float
+    tolerance: float
+
+    def line(self) -> str:
+        return (f"{self.scenario}: {self.metric} {self.stat} = {fmt_value(self.value)}, baseline "
+                f"{fmt_value(self.baseline)} (tolerance {fmt_value(self.tolerance)})")
+
+
+def _badness(metric: str, v: float) -> float:
+    """A value on a scale where larger is worse."""
+    if metric in HIGHER_IS_BETTER:
+        return -v
+    if metric.endswith("deviation_m") or metric.startswith("return_"):
+        return abs(v)
+    return v
+
+
+def _finite(vals) -> list[float]:
+    return [float(v) for v in vals or () if v is not None and not (isinstance(v, float) and math.isnan(v))]
+
+
+def compare_baseline(doc: dict, base: dict) -> list[Regression]:
+    """Regressions of summary ``doc`` against baseline ``base`` (see the module doc); scenarios or metrics
+    missing from either side are not compared."""
+    out = []
+    for name, s in doc.get("scenarios", {}).items():
+        b = base.get("scenarios", {}).get(name)
+        if not b:
+            continue
+        for metric, st in s.get("metrics", {}).items():
+            bst = b.get("metrics", {}).get(metric)
+            if metric in TIMING_KEYS or not bst:
+                continue
+            bvals = _finite(bst.get("values"))
+            spread = float(np.std(bvals, ddof=1)) if len(bvals) > 1 else 0.0
+            abs_m, rel_m = NOISE_MARGINS.get(metric, (0.0, 0.05))
+            for stat in ("median", "worst"):
+                v, bv = st.get(stat), bst.get(stat)
+                if v is None or bv is None:
+                    continue
+                tol = max(spread, abs_m, rel_m * abs(bv))
+                if _badness(metric, v) - _badness(metric, bv) > tol + 1e-12:
+                    out.append(Regression(name, metric, stat, float(v), float(bv), tol))
+    return out
+
+
+def baseline_doc(doc: dict) -> dict:
+    """The baseline file content of a regression summary: seeds and per-scenario metric statistics."""
+    return {"format": BASELINE_FORMAT, "seeds": doc.get("seeds"),
+            "scenarios": {n: {"metrics": s["metrics"]} for n, s in doc.get("scenarios", {}).items()}}
+
+
+def load_baseline(path) -> dict:
+    """A baseline (or summary.json) file; one-line errors naming the file."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise LegosmError(f"{path}: no such baseline file") from None
+    except (OSError, ValueError) as exc:
+        raise LegosmError(f"{path}: not a JSON baseline ({exc})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("scenarios"), dict):
+        raise LegosmError(f"{path}: field 'scenarios': expected a mapping of scenario -> metrics "
+                          f"(a {BASELINE_FORMAT} file or a regress summary.json)")
+    return doc
 
 
 def _one(job) -> tuple[str, int, dict | None, str | None]:
-    path, seed, run_out = job
+    path, seed, run_out, peers, overrides = job
     from sim.bench import run_bench
     from sim.scenario import load_scenario
 
     try:
         sc = load_scenario(path)
-        res = run_bench(sc, run_out, seed=seed, progress=False, overwrite=True)
+        res = run_bench(sc, run_out, seed=seed, progress=False, overwrite=True, peers=peers,
+                        slam_overrides=overrides)
         return sc.name, seed, res.metrics, None
     except Exception as exc:  # a failed run is a failed regression, reported with its cause
         return Path(path).stem, seed, None, f"{type(exc).__name__}: {exc}"
@@ -74,8 +176,11 @@ def _stats(metric: str, raw: list) -> dict:
 
 
 def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1, progress: bool = True,
-            console=None) -> RegressResult:
-    """Run and check every scenario (paths) x seed; see the module doc."""
+            console=None, peers: tuple = (), slam_overrides: dict | None = None, baseline=None,
+            write_baseline=None) -> RegressResult:
+    """Run and check every scenario (paths) x seed; see the module doc. ``peers`` run in every bench run;
+    ``slam_overrides`` (nested dict) changes the SLAM config of every run; ``baseline`` (path) compares;
+    ``write_baseline`` (path) stores this regression as a baseline."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -86,10 +191,16 @@ def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     loaded = {Path(p): load_scenario(p) for p in scenarios}  # bad files fail before any run starts
+    base = load_baseline(baseline) if baseline is not None else None
+    if slam_overrides:
+        from legosm.config import LegoSMConfig
+
+        LegoSMConfig().with_overrides(slam_overrides, source="--set")  # a bad override fails before any run
     names = {p: sc.name for p, sc in loaded.items()}
     if len(set(names.values())) != len(names):
         raise ValueError("two scenarios share a name; their run folders would collide")
-    jobs_list = [(str(p), s, out / names[p] / f"seed{s}") for p in loaded for s in seeds]
+    jobs_list = [(str(p), s, out / names[p] / f"seed{s}", tuple(peers), slam_overrides or None)
+                 for p in loaded for s in seeds]
     results: dict[tuple[str, int], tuple[dict | None, str | None]] = {}
     t0 = time.perf_counter()
     saved = {k: os.environ.get(k) for k in _THREAD_VARS}
@@ -121,7 +232,7 @@ def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1
         errors = {s: e for s, (m, e) in runs.items() if e is not None}
         checks = check_expect(sc.expect, ok_runs) if not errors else \
             [Check(k, th.over, None, "", False) for k, th in sc.expect.items()]
-        keys = list(dict.fromkeys([*sc.expect, *SUMMARY_KEYS]))
+        keys = list(dict.fromkeys([*sc.expect, *SUMMARY_KEYS, *(f"peer_{n}_ate_rmse_m" for n in peers)]))
         summary[sc.name] = {
             "scenario_file": str(p), "seeds": list(seeds), "errors": errors,
             "metrics": {k: _stats(k, [m.get(k) for m in ok_runs]) for k in keys},
@@ -129,10 +240,16 @@ def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1
             "passed": not errors and all(c.passed for c in checks)}
     passed = all(v["passed"] for v in summary.values())
     doc = json_safe({"passed": passed, "seeds": list(seeds), "wall_s": time.perf_counter() - t0,
-                     "scenarios": summary})
+                     "slam_overrides": slam_overrides or {}, "peers": list(peers), "scenarios": summary})
+    regressions = compare_baseline(doc, base) if base is not None else []
+    if base is not None:
+        doc["baseline"] = {"file": str(baseline), "regressions": [asdict(r) for r in regressions]}
     atomic_write_text(out / "summary.json", json.dumps(doc, indent=1) + "\n")
     atomic_write_text(out / "summary.md", summary_md(doc))
-    return RegressResult(out=out, scenarios=doc["scenarios"], passed=passed)
+    if write_baseline is not None:
+        Path(write_baseline).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(Path(write_baseline), json.dumps(baseline_doc(doc), indent=1) + "\n")
+    return RegressResult(out=out, scenarios=doc["scenarios"], passed=passed, regressions=regressions)
 
 
 def summary_md(doc: dict) -> str:
@@ -151,5 +268,10 @@ def summary_md(doc: dict) -> str:
             bound = f"{c['bound']} ({c['over']})" if c else ""
             res = ("pass" if c["passed"] else "**FAIL**") if c else ""
             lines.append(f"| `{k}` | {fmt_value(st['median'])} | {fmt_value(st['worst'])} | {bound} | {res} |")
+        lines.append("")
+    if "baseline" in doc:
+        regs = doc["baseline"]["regressions"]
+        lines += [f"## Baseline `{doc['baseline']['file']}`: {len(regs)} regression(s)", ""]
+        lines += [f"- {Regression(**r).line()}" for r in regs] or ["- none: no metric worse than its tolerance"]
         lines.append("")
     return "\n".join(lines)

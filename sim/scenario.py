@@ -60,8 +60,8 @@ __all__ = [
 #: Keys of ``metrics.json`` that ``expect`` may put thresholds on (ARCHITECTURE.md §6).
 METRIC_KEYS: tuple[str, ...] = (
     "ate_rmse_m", "ate_mean_m", "ate_median_m", "ate_max_m", "ate_min_m", "ate_std_m", "ate_rmse_unaligned_m",
-    "odometry_ate_rmse_m", "rpe_trans_rmse_m", "rpe_rot_rmse_deg",
-    "length_est_m", "length_gt_m", "length_deviation_m",
+    "odometry_ate_rmse_m", "odometry_length_error_pct", "rpe_trans_rmse_m", "rpe_rot_rmse_deg",
+    "length_est_m", "length_gt_m", "length_deviation_m", "ate_rmse_pct", "length_error_pct",
     "end_drift_m", "end_drift_deg", "return_x_m", "return_y_m", "return_z_m",
     "return_roll_deg", "return_pitch_deg", "return_yaw_deg", "kitti_trans_pct", "kitti_rot_deg_per_100m",
     "loops_accepted", "loops_true", "loops_false", "loop_precision", "loop_recall", "loop_error_max_m",
@@ -70,7 +70,8 @@ METRIC_KEYS: tuple[str, ...] = (
     "dynamic_ghost_cells", "static_obstacle_recall",
     "grid_iou_as_built", "grid_precision_as_built", "grid_recall_as_built", "grid_f1_as_built",
     "dynamic_ghost_cells_as_built", "static_obstacle_recall_as_built",
-    "bytes_pcd", "bytes_octomap", "bytes_grid", "map_build_s",
+    "bytes_pcd", "bytes_octomap", "bytes_grid", "map_build_s", "dimension_error_max_m",
+    "peer_kiss-icp_ate_rmse_m", "peer_genz-icp_ate_rmse_m",
     "nav_success_rate", "nav_collision_rate", "nav_timeout_rate", "nav_path_ratio_median",
 )
 

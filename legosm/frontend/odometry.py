@@ -73,10 +73,19 @@ def point_to_plane(q: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray):
     return np.sum(n * (q - a), axis=1), n, ok
 
 
-def solve_projected(J: np.ndarray, r: np.ndarray, P: np.ndarray | None) -> np.ndarray:
-    """Gauss-Newton step ``delta`` of ``J delta = -r``, projected by ``P`` (degeneracy) when given."""
+def solve_projected(J: np.ndarray, r: np.ndarray, P: np.ndarray | None, prior_weight: float = 0.0,
+                    offset: np.ndarray | None = None) -> np.ndarray:
+    """Gauss-Newton step ``delta`` of ``J delta = -r``, projected by ``P`` (degeneracy) when given.
+
+    ``prior_weight`` > 0 adds ``prior_weight * |offset + delta|^2`` (a pull back to the initial guess, which
+    the estimate is ``offset`` away from): directions the data constrain much more than ``prior_weight``
+    follow the data, weaker ones stay near the guess (a soft form of the degeneracy projection)."""
     H = J.T @ J
     g = J.T @ r
+    if prior_weight > 0:
+        H = H + prior_weight * np.eye(len(H))
+        if offset is not None:
+            g = g + prior_weight * offset
     try:
         delta = -np.linalg.solve(H, g)
     except np.linalg.LinAlgError:
@@ -227,6 +236,7 @@ class ScanToScanOdometry:
         min_eig, degenerate, n_corr, it = np.nan, False, 0, 0
         corr = wcorr = None
         use_edges = len(p) > 0 and (kind == "plane" or self._edge_ok)
+        offset = np.zeros(len(params))  # accumulated update from the guess (small-angle sum)
         for it in range(cfg.max_iterations):
             R, t = T[:3, :3], T[:3, 3]
             q = p @ R.T + t
@@ -246,17 +256,20 @@ class ScanToScanOdometry:
                 d, g, ok = point_to_plane(qs, corr[1], corr[2], corr[3])
                 scale = np.sqrt(np.maximum(np.linalg.norm(p[sel], axis=1), 1e-9))
             src = p[sel]
-            if wcorr is not None and len(wcorr[0]):
-                ws = wcorr[0]
-                dw = np.sum(wcorr[2] * (qw[ws] - wcorr[1]), axis=1)
-                d, g = np.concatenate([d, dw]), np.concatenate([g, wcorr[2]])
-                ok = np.concatenate([ok, np.ones(len(ws), bool)])
-                scale = np.concatenate([scale, np.sqrt(np.maximum(np.linalg.norm(walls[ws], axis=1), 1e-9))])
-                src = np.concatenate([src, walls[ws]])
             if it >= cfg.weight_after_iteration:
                 s = 1.0 - cfg.weight_slope * np.abs(d) / scale
             else:
                 s = np.ones(len(d))
+            if wcorr is not None and len(wcorr[0]):
+                # Wall terms are weighted robustly from the first iteration (Cauchy, scale wall_robust_m):
+                # a plain least-squares start lets the few points matched to another surface (0.7 m off at
+                # 13 m range) decide the weak along-corridor direction.
+                ws = wcorr[0]
+                dw = np.sum(wcorr[2] * (qw[ws] - wcorr[1]), axis=1)
+                d, g = np.concatenate([d, dw]), np.concatenate([g, wcorr[2]])
+                ok = np.concatenate([ok, np.ones(len(ws), bool)])
+                s = np.concatenate([s, np.sqrt(1.0 / (1.0 + (dw / cfg.wall_robust_m) ** 2))])
+                src = np.concatenate([src, walls[ws]])
             ok &= s > cfg.weight_min
             n_corr = int(ok.sum())
             if n_corr < cfg.min_correspondences:
@@ -269,9 +282,10 @@ class ScanToScanOdometry:
                 P, eig, degen = degeneracy_projection(J.T @ J, cfg.degeneracy_eigen)
                 min_eig = eig if np.isnan(min_eig) else min(min_eig, eig)
                 degenerate |= degen
-            delta = solve_projected(J, r, P)
+            delta = solve_projected(J, r, P, cfg.prior_weight, offset)
             if not np.all(np.isfinite(delta)):
                 delta = np.zeros(3)
+            offset += delta
             xi = np.zeros(6)
             xi[params] = delta
             T = T @ se3_exp(xi)

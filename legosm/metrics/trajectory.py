@@ -323,7 +323,9 @@ def trajectory_metrics(gt: Trajectory, est: Trajectory, *, rpe_delta: float = 1,
 
     ``ate_*_m``: translation APE after SE(3) Umeyama alignment (``evo_ape -a``; unaligned when
     ``align=False``); ``ate_{rmse,mean,max}_unaligned_m``; ``rpe_trans_*_m`` and ``rpe_rot_*_deg`` of
-    :func:`rpe` (``rpe_delta`` in ``rpe_unit``, default pairs); path lengths and their deviation; end drift
+    :func:`rpe` (``rpe_delta`` in ``rpe_unit``, default pairs); path lengths and their deviation
+    (``ate_rmse_pct`` and ``length_error_pct``: the ATE RMSE and the unsigned length deviation in % of the
+    true path, the scale-free goals of the scenarios); end drift
     and its components ``return_*`` (:func:`end_drift_components`); ``kitti_*`` of :func:`kitti_odometry`
     (``kitti_lengths`` default :data:`KITTI_LENGTHS_M`; NaN with 0 segments on short paths).
     """
@@ -338,5 +340,8 @@ def trajectory_metrics(gt: Trajectory, est: Trajectory, *, rpe_delta: float = 1,
     m.update(length_est_m=est.path_length(), length_gt_m=gt.path_length(), length_deviation_m=length_deviation(gt, est),
              end_drift_m=drift_m, end_drift_deg=drift_deg)
     m.update({f"return_{key}": v for key, v in end_drift_components(gt, est).items()})
+    L = m["length_gt_m"]
+    m.update(ate_rmse_pct=100.0 * a.rmse / L if L > 0 else float("nan"),
+             length_error_pct=100.0 * abs(m["length_deviation_m"]) / L if L > 0 else float("nan"))
     m.update(kitti_trans_pct=k.trans_pct, kitti_rot_deg_per_100m=k.rot_deg_per_100m, kitti_segments=k.n_segments)
     return {key: (int(v) if isinstance(v, (int, np.integer)) else float(v)) for key, v in m.items()}

@@ -33,16 +33,22 @@ ARCH6_KEYS = ("ate_rmse_m ate_mean_m ate_max_m ate_std_m ate_rmse_unaligned_m rp
               "dynamic_ghost_cells static_obstacle_recall bytes_pcd bytes_octomap bytes_grid dimensions").split()
 
 
-def _bench(tmp_path_factory, name):
+def _bench(tmp_path_factory, name, seed=None):
     from sim.bench import run_bench
 
-    out = tmp_path_factory.mktemp(name) / "run"
-    return run_bench(ROOT / "scenarios" / f"{name}.yaml", out, progress=False)
+    out = tmp_path_factory.mktemp(f"{name}{seed if seed is not None else ''}") / "run"
+    return run_bench(ROOT / "scenarios" / f"{name}.yaml", out, progress=False, seed=seed)
 
 
 @pytest.fixture(scope="module")
 def corridor(tmp_path_factory):
     return _bench(tmp_path_factory, "narrow_corridor_short")
+
+
+@pytest.fixture(scope="module")
+def corridor_seed1(tmp_path_factory):
+    """Seed 1 of Scene 3: the obstacles elsewhere; it drifted 1.65 m before issue 17."""
+    return _bench(tmp_path_factory, "narrow_corridor_short", seed=1)
 
 
 @pytest.fixture(scope="module")
@@ -56,18 +62,25 @@ def _verdict(res):
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("bench_narrow_corridor_short")
-def test_narrow_corridor_passes_its_thresholds(corridor):
+def test_narrow_corridor_passes_its_goals(corridor):
     names = {c.metric for c in corridor.checks}
-    assert {"ate_rmse_m", "loops_false", "grid_iou", "grid_precision", "grid_recall", "dynamic_ghost_cells"} <= names
+    assert {"ate_rmse_pct", "length_error_pct", "loops_false", "nav_success_rate"} <= names
     assert corridor.passed, _verdict(corridor)
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("bench_narrow_corridor_short_seed1")
+def test_narrow_corridor_seed1_passes_its_goals(corridor_seed1):
+    assert corridor_seed1.metrics["seed"] == 1
+    assert corridor_seed1.passed, _verdict(corridor_seed1)
+    _assert_nav(corridor_seed1.metrics)
+
+
+@pytest.mark.slow
 @pytest.mark.xdist_group("bench_loop_corridor_return_short")
-def test_loop_corridor_passes_its_thresholds(loop):
+def test_loop_corridor_passes_its_goals(loop):
     names = {c.metric for c in loop.checks}
-    assert {"ate_rmse_m", "loops_true", "loops_false", "loop_recall", "grid_iou", "grid_precision",
-            "grid_recall"} <= names
+    assert {"ate_rmse_pct", "length_error_pct", "loops_true", "loops_false"} <= names
     assert loop.passed, _verdict(loop)
 
 

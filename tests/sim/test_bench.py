@@ -107,3 +107,64 @@ def test_report_shows_missing_values_as_dashes():
     text = report_md(sc, m, check_expect(sc.expect, [m]), [])
     assert "Verdict: FAIL" in text and "| `grid_iou` | missing |" in text
     assert "| A | 1 | — | — | 0.5 | 0.49 | -0.010 |" in text and "| `grid_iou` | — / — |\n" in text
+
+
+MOVING = {**TINY, "duration_s": 4.0,
+          "robot": {"start": {"x": -1.5, "y": 0.0, "yaw_deg": 0.0}, "route": [[-1.5, 0.0], [1.5, 0.0]],
+                    "speed_mps": 0.8}}
+# A deliberately worse SLAM: one solver iteration per stage, the last keyframe as the only map.
+WORSE = ["odometry.max_iterations=1", "mapping.max_iterations=1", "mapping.local_map=recent", "mapping.local_map_keyframes=1"]
+
+
+def test_regress_baseline_fails_a_worse_config_naming_the_metric(tmp_path, capsys):
+    sc = tmp_path / "moving.yaml"
+    sc.write_text(yaml.safe_dump({**MOVING, "expect": {"ate_rmse_m": {"max": 10.0}}}))
+    base = tmp_path / "baseline.json"
+    args = ["regress", str(sc), "--seeds", "0,1", "--jobs", "2", "--quiet"]
+    assert main([*args, "--out", str(tmp_path / "a"), "--write-baseline", str(base)]) == 0
+    doc = json.loads(base.read_text())
+    assert doc["format"] == "legosm-baseline/1" and "ate_rmse_m" in doc["scenarios"]["moving"]["metrics"]
+    # The same config against its own baseline: deterministic, so nothing regresses.
+    assert main([*args, "--out", str(tmp_path / "b"), "--baseline", str(base)]) == 0
+    capsys.readouterr()
+    worse = [x for s in WORSE for x in ("--set", s)]
+    assert main([*args, "--out", str(tmp_path / "c"), "--baseline", str(base), *worse]) == 1
+    err = capsys.readouterr().err
+    assert "regression against" in err and "moving: ate_rmse_m" in err
+    summary = json.loads((tmp_path / "c" / "summary.json").read_text())
+    assert any(r["metric"] == "ate_rmse_m" for r in summary["baseline"]["regressions"])
+    assert summary["slam_overrides"]["mapping"]["max_iterations"] == 1
+
+
+def test_compare_baseline_tolerance_is_spread_or_margin():
+    from sim.regress import compare_baseline
+
+    def doc(metric, vals):
+        return {"scenarios": {"s": {"metrics": {metric: {"median": sorted(vals)[len(vals) // 2],
+                                                         "worst": max(vals) if metric != "grid_iou" else min(vals),
+                                                         "values": vals}}}}}
+
+    base = doc("ate_rmse_m", [0.010, 0.012, 0.011])
+    assert compare_baseline(doc("ate_rmse_m", [0.011, 0.012, 0.0125]), base) == []  # within the 2 mm margin
+    regs = compare_baseline(doc("ate_rmse_m", [0.020, 0.030, 0.025]), base)
+    assert {r.stat for r in regs} == {"median", "worst"} and regs[0].metric == "ate_rmse_m"
+    # A wide seed-to-seed spread in the baseline tolerates as much.
+    assert compare_baseline(doc("ate_rmse_m", [0.5, 0.6, 0.7]), doc("ate_rmse_m", [0.1, 0.9, 0.5])) == []
+    # Higher is better for IoU: a drop regresses, a rise does not.
+    assert compare_baseline(doc("grid_iou", [0.9, 0.9, 0.9]), doc("grid_iou", [0.8, 0.8, 0.8])) == []
+    assert compare_baseline(doc("grid_iou", [0.7, 0.7, 0.7]), doc("grid_iou", [0.8, 0.8, 0.8]))
+    # Timing is never compared.
+    assert compare_baseline(doc("scans_per_s", [1.0]), doc("scans_per_s", [100.0])) == []
+
+
+def test_regress_rejects_a_bad_baseline_and_a_bad_override(tmp_path, capsys):
+    sc = tmp_path / "moving.yaml"
+    sc.write_text(yaml.safe_dump({**MOVING, "expect": {"ate_rmse_m": {"max": 10.0}}}))
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert main(["regress", str(sc), "--seeds", "1", "--out", str(tmp_path / "r"), "--baseline", str(bad),
+                 "--quiet"]) == 1
+    assert "bad.json: not a JSON baseline" in capsys.readouterr().err
+    assert main(["regress", str(sc), "--seeds", "1", "--out", str(tmp_path / "r"), "--set", "mapping.nope=1",
+                 "--quiet"]) == 1
+    assert "unknown key 'mapping.nope'" in capsys.readouterr().err

@@ -48,7 +48,9 @@ def test_odometry_recovers_a_known_motion(parallel_ratio, bound_m):
     corner is sampled only every 0.2 deg of azimuth, 1.7 cm at 5 m); 10.2 mm / 0.028 deg with legosm's
     default 0.008, which drops a few corner points seen at grazing incidence here but removes the fake
     edges that stalled the narrow corridor (config.FeatureConfig.parallel_ratio). The same pair swept
-    while moving (deskewed) gives 23 mm / 0.13 deg.
+    while moving (deskewed) gives 23 mm / 0.13 deg. Those are edges-only figures (LeGO-LOAM's step 2); with
+    the wall planes (issue 17, as the pipeline runs it) 4.7 mm / 0.013 deg and 3.9 mm / 0.016 deg, from a
+    zero guess with the default prior_weight 10 (2.6-3.4 mm at 0).
     """
     cfg = CFG.with_overrides({"features": {"parallel_ratio": parallel_ratio}})
     M = se3_exp(np.array([0.08, 0.01, 0.004, np.radians(0.05), np.radians(-0.05), np.radians(0.4)]))
@@ -57,7 +59,8 @@ def test_odometry_recovers_a_known_motion(parallel_ratio, bound_m):
     fa, fb = frontend(a, np.eye(4), cfg), frontend(b, np.eye(4), cfg)
     odo = ScanToScanOdometry(cfg.odometry)
     odo.set_reference(*fa[4:])
-    res = odo.register(fb[0], fb[2], T_guess=np.eye(4))
+    walls = fb[6][~fb[8]]  # the non-ground less-flat points, as the pipeline passes them (wall_planes)
+    res = odo.register(fb[0], fb[2], T_guess=np.eye(4), wall_xyz=walls)
     assert res.ok
     dt, dr = pose_error(res.T_prev_cur, M)
     assert dt < bound_m and dr < 0.05, (dt, dr)

@@ -269,8 +269,8 @@ def test_kitti_short_path_is_nan_not_an_error_and_short_lengths_work():
 METRIC_KEYS = {
     *(f"ate_{s}_m" for s in STATS), "ate_rmse_unaligned_m", "ate_mean_unaligned_m", "ate_max_unaligned_m",
     *(f"rpe_trans_{s}_m" for s in STATS), *(f"rpe_rot_{s}_deg" for s in STATS),
-    "length_est_m", "length_gt_m", "length_deviation_m", "end_drift_m", "end_drift_deg",
-    "return_x_m", "return_y_m", "return_z_m", "return_roll_deg", "return_pitch_deg", "return_yaw_deg",
+    "length_est_m", "length_gt_m", "length_deviation_m", "ate_rmse_pct", "length_error_pct",
+    "end_drift_m", "end_drift_deg", "return_x_m", "return_y_m", "return_z_m", "return_roll_deg", "return_pitch_deg", "return_yaw_deg",
     "kitti_trans_pct", "kitti_rot_deg_per_100m", "kitti_segments",
 }
 
@@ -284,6 +284,9 @@ def test_trajectory_metrics_is_flat_plain_and_consistent():
     assert m["rpe_rot_max_deg"] == rpe(gt, est)[1].max
     assert m["length_deviation_m"] == pytest.approx(length_deviation(gt, est)) == pytest.approx(
         est.path_length() - gt.path_length())
+    L = gt.path_length()
+    assert m["ate_rmse_pct"] == pytest.approx(100 * m["ate_rmse_m"] / L)
+    assert m["length_error_pct"] == pytest.approx(100 * abs(m["length_deviation_m"]) / L)
     assert np.isnan(m["kitti_trans_pct"]) and m["kitti_segments"] == 0  # 60 m < 100 m
     short = trajectory_metrics(gt, est, kitti_lengths=(10, 20), rpe_delta=2.0, rpe_unit="m", align=False)
     assert short["kitti_segments"] > 0 and np.isfinite(short["kitti_trans_pct"])
