@@ -24,43 +24,31 @@ __all__ = ["PEERS", "run_peer"]
 PEERS = ("kiss-icp", "genz-icp")
 
 
-def _kiss_icp(seq) -> list[np.ndarray]:
+def _odometry(name: str, seq):
+    """The peer's odometry object with its default config, deskew on, the sensor's range limits, one thread."""
     try:
-        from kiss_icp.config import load_config
-        from kiss_icp.kiss_icp import KissICP
+        if name == "kiss-icp":
+            from kiss_icp.config import load_config
+            from kiss_icp.kiss_icp import KissICP as Odometry
+        else:
+            from genz_icp.config import load_config
+            from genz_icp.genz_icp import GenZICP as Odometry
     except ImportError:
-        raise LegosmError("peer kiss-icp is not installed (pip install kiss-icp)") from None
+        raise LegosmError(f"peer {name} is not installed (pip install {name})") from None
     cfg = load_config(None)
     cfg.data.deskew, cfg.data.max_range, cfg.data.min_range = True, seq.sensor.max_range_m, seq.sensor.min_range_m
     cfg.registration.max_num_threads = 1
-    odo = KissICP(cfg)
+    return Odometry(cfg)
+
+
+def _poses(name: str, seq) -> list[np.ndarray]:
+    odo = _odometry(name, seq)
     poses = []
     for i in range(len(seq)):
         s = seq[i]
         odo.register_frame(scan_xyz(s).astype(np.float64), s["time"].astype(np.float64) / seq.sensor.period_s)
         poses.append(np.array(odo.last_pose, dtype=np.float64))
     return poses
-
-
-def _genz_icp(seq) -> list[np.ndarray]:
-    try:
-        from genz_icp.config import load_config
-        from genz_icp.genz_icp import GenZICP
-    except ImportError:
-        raise LegosmError("peer genz-icp is not installed (pip install genz-icp)") from None
-    cfg = load_config(None)
-    cfg.data.deskew, cfg.data.max_range, cfg.data.min_range = True, seq.sensor.max_range_m, seq.sensor.min_range_m
-    cfg.registration.max_num_threads = 1
-    odo = GenZICP(cfg)
-    poses = []
-    for i in range(len(seq)):
-        s = seq[i]
-        odo.register_frame(scan_xyz(s).astype(np.float64), s["time"].astype(np.float64) / seq.sensor.period_s)
-        poses.append(np.array(odo.last_pose, dtype=np.float64))
-    return poses
-
-
-_RUNNERS = {"kiss-icp": _kiss_icp, "genz-icp": _genz_icp}
 
 
 def run_peer(name: str, seq, initial_pose: np.ndarray | None = None) -> tuple[Trajectory, float]:
@@ -68,7 +56,7 @@ def run_peer(name: str, seq, initial_pose: np.ndarray | None = None) -> tuple[Tr
     if name not in PEERS:
         raise LegosmError(f"unknown peer {name!r}; peers: {', '.join(PEERS)}")
     t0 = time.perf_counter()
-    poses = np.array(_RUNNERS[name](seq))
+    poses = np.array(_poses(name, seq))
     sps = len(seq) / max(time.perf_counter() - t0, 1e-9)
     if initial_pose is not None:
         poses = np.asarray(initial_pose, dtype=np.float64) @ poses

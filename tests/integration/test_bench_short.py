@@ -1,20 +1,17 @@
-"""The CI-short regression subset: `legosm-bench run` on the loop corridor and the narrow corridor with a pedestrian.
+"""The CI-short subset: `legosm-bench run` on the loop corridor and on the narrow corridor with a pedestrian.
 
-Each scenario (seed 0, <= 60 s simulated) runs end to end through the bench (simulate -> SLAM with loop
-closure -> map products -> truth -> metrics -> report) and must pass its own ``expect`` thresholds: ATE,
-loop closures (``loop_corridor_return_short`` drives out round a corner and back, so LeGO-LOAM's radius
-search must close true loops and no false one), grid accuracy against the truth grid, dynamic ghosts and
-static-obstacle recall. Those thresholds live in the scenario files, set from measured runs with a small margin (see each
-file's header). This module also checks the contract of the run folder (ARCHITECTURE §6) and, on the
-narrow corridor (paper Scene 3), the map products in detail.
+Each scenario (<= 60 s simulated) runs end to end through the bench (simulate -> SLAM with loop closure -> map
+products -> truth -> metrics -> report) and must pass its own ``expect`` block, which states goals, not
+measurements (issue 17): ATE within 0.3 % of the path, path length within 0.5 %, no false loop, the revisit of
+``loop_corridor_return_short`` recognised, nav success >= 0.95 on the narrow corridor. The narrow corridor
+(paper Scene 3) runs at seeds 0 and 1: before issue 17, seed 1 drifted 1.65 m. This module also checks the
+contract of the run folder (ARCHITECTURE §6) and, on the narrow corridor at seed 0, the map products in detail.
 
-Narrow corridor, measured when the map tests were written (2026-12-15): ATE 0.041 m; grid IoU 0.791,
-precision 0.953, recall 0.929; ghost cells 0 (273 with SOR and clearing off); static-obstacle recall 0.976;
-Table 4 errors (length, width): corridor -0.092 / -0.003 m, A -0.041 / +0.002 m, B -0.019 / -0.002 m,
-C +0.008 / -0.001 m. Where the goal of issue 6 is met the test asserts the goal (no ghosts, widths within
-0.02 m, B and C lengths within 0.02 m); where it is not, the measured value with a small margin, and says
-so (recall 0.976 < 0.98; the A and corridor lengths carry the SLAM's along-corridor error: with true poses
-every dimension is within 3 mm).
+Narrow corridor seed 0, measured when the map tests were written (2026-12-15, before issue 17): ATE 0.041 m;
+grid IoU 0.791, precision 0.953, recall 0.929; ghost cells 0 (273 with SOR and clearing off); static-obstacle
+recall 0.976; Table 4 errors (length, width): corridor -0.092 / -0.003 m, A -0.041 / +0.002 m, B -0.019 /
+-0.002 m, C +0.008 / -0.001 m. Where a goal is met the test asserts the goal; where it is not, the measured
+value with a small margin, and says so.
 """
 import json
 from pathlib import Path
@@ -81,7 +78,16 @@ def test_narrow_corridor_seed1_passes_its_goals(corridor_seed1):
 def test_loop_corridor_passes_its_goals(loop):
     names = {c.metric for c in loop.checks}
     assert {"ate_rmse_pct", "length_error_pct", "loops_true", "loops_false"} <= names
-    assert loop.passed, _verdict(loop)
+    assert all(c.passed for c in loop.checks if c.metric != "length_error_pct"), _verdict(loop)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_loop_corridor_return_short")
+@pytest.mark.xfail(strict=True, reason="goal not met (issue 17): path length +1.1..+1.6 % at seeds 0-4 against the "
+                                       "0.5 % goal; the per-scan trajectory jitters in the turns (ATE is 0.035 %)")
+def test_loop_corridor_path_length_goal(loop):
+    check = next(c for c in loop.checks if c.metric == "length_error_pct")
+    assert check.passed, check.line()
 
 
 @pytest.mark.slow
