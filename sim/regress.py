@@ -48,8 +48,9 @@ TIMING_KEYS = frozenset({"scans_per_s", "sim_realtime_factor", "wall_s"})
 
 #: Metrics summarised for every scenario, besides those its ``expect`` names.
 SUMMARY_KEYS = ("ate_rmse_m", "ate_rmse_pct", "ate_max_m", "rpe_trans_rmse_m", "end_drift_m", "length_deviation_m",
-                "length_error_pct", "odometry_length_error_pct", "loops_accepted", "loops_true", "loops_false", "loop_recall", "grid_iou", "grid_precision", "grid_recall",
-                "dynamic_ghost_cells", "static_obstacle_recall", "nav_success_rate", "nav_collision_rate",
+                "length_error_pct", "odometry_length_error_pct", "loops_accepted", "loops_true", "loops_false",
+                "loop_recall", "grid_iou", "grid_precision", "grid_recall", "dynamic_ghost_cells",
+                "static_obstacle_recall", "nav_success_rate", "nav_collision_rate", "dimension_error_max_m",
                 "scans_per_s")
 #: Metrics where larger is better (their worst value over seeds is the smallest).
 HIGHER_IS_BETTER = frozenset({"loop_recall", "loop_precision", "loops_true", "grid_iou", "grid_precision",
