@@ -42,14 +42,11 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def overrides(sets: list[str]) -> dict:
-    tree: dict = {"maps": {"enabled": False}}
-    for s in sets:
-        key, _, val = s.partition("=")
-        node = tree
-        *head, last = key.split(".")
-        for h in head:
-            node = node.setdefault(h, {})
-        node[last] = yaml.safe_load(val)
+    """``--set`` items as a nested override tree, map products off (trajectory accuracy only)."""
+    from sim.cli import set_overrides
+
+    tree = set_overrides(sets)
+    tree.setdefault("maps", {}).setdefault("enabled", False)
     return tree
 
 
@@ -74,7 +71,7 @@ def one(job) -> dict:
     from legosm.runner import run_slam
 
     seq = SequenceReader(sequence(name, seed))
-    cfg = LegoSMConfig.model_validate(_merge(LegoSMConfig().model_dump(), tree))
+    cfg = LegoSMConfig().with_overrides(tree, source="--set")
     gt = seq.ground_truth
     with tempfile.TemporaryDirectory() as tmp:
         res = run_slam(seq, Path(tmp) / "out", cfg, progress=False, initial_pose=gt.poses[0])
@@ -94,13 +91,6 @@ def one(job) -> dict:
             traj, _ = run_peer(pname, seq, gt.poses[0])
             row[f"{pname}_ate_m"] = ate(gt, traj).rmse
     return row
-
-
-def _merge(base: dict, over: dict) -> dict:
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = _merge(base.get(k, {}), v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
-    return out
 
 
 def main() -> None:

@@ -248,11 +248,8 @@ class FirstComeVoxels:
         if len(xyz) == 0:
             return 0
         keys = _world_keys(xyz, self.leaf_m)
-        uk, inv = np.unique(keys, return_inverse=True)
-        inv = inv.reshape(-1)
-        cnt = np.bincount(inv, minlength=len(uk)).astype(np.float64)
-        cent = np.stack([np.bincount(inv, weights=xyz[:, a], minlength=len(uk)) for a in range(3)], axis=1)
-        cent /= cnt[:, None]
+        uk = np.unique(keys)
+        cent = voxel_downsample(xyz, self.leaf_m, keys=keys)  # centroids in the order of uk
         pos = np.searchsorted(self._keys, uk)
         new = (pos >= len(self._keys)) | (self._keys[np.minimum(pos, len(self._keys) - 1)] != uk) \
             if len(self._keys) else np.ones(len(uk), bool)

@@ -100,7 +100,7 @@ def _cmd_run(args) -> int:
 
     console = _console()
     res = run_bench(args.scenario, args.out, seed=args.seed, rerun=args.rerun, peers=args.peer or (),
-                    slam_overrides=_set_overrides(args.set),
+                    slam_overrides=set_overrides(args.set),
                     progress=not args.quiet, overwrite=args.force)
     _print_run(res, console)
     failed = [c for c in res.checks if not c.passed]
@@ -131,7 +131,7 @@ def _default_scenarios() -> list[Path]:
     return found
 
 
-def _set_overrides(items) -> dict:
+def set_overrides(items) -> dict:
     """``["a.b=1", ...]`` -> nested dict; values parsed as YAML. Errors name the item."""
     import yaml
 
@@ -159,7 +159,7 @@ def _cmd_regress(args) -> int:
     console = _console()
     scenarios = [Path(p) for p in args.scenarios] or _default_scenarios()
     res = regress(scenarios, _seeds(args.seeds), args.out, jobs=args.jobs, progress=not args.quiet,
-                  peers=tuple(args.peer or ()), slam_overrides=_set_overrides(args.set),
+                  peers=tuple(args.peer or ()), slam_overrides=set_overrides(args.set),
                   baseline=args.baseline, write_baseline=args.write_baseline)
     t = Table(title=f"regression over seeds {args.seeds}: {res.out}/summary.md")
     for c in ("scenario", "metric", "median", "worst", "bound", "result"):
