@@ -39,8 +39,12 @@ def _source_kind(path: Path) -> str:
     from legosm.io.rosbag import is_rosbag
     from legosm.io.sequence import is_sequence
 
+    from legosm.io.velodyne_packets import is_pcap
+
     if is_sequence(path):
         return "sequence"
+    if is_pcap(path):
+        return "pcap"
     if is_rosbag(path):
         return "rosbag1" if path.is_file() else "rosbag2"
     if (path / "velodyne").is_dir() and (path / "times.txt").is_file():
@@ -48,25 +52,58 @@ def _source_kind(path: Path) -> str:
     if not path.exists():
         raise SequenceError(f"{path}: no such file or folder")
     raise SequenceError(f"{path}: not a sequence folder (sequence.yaml), ROS bag (.bag file or folder with "
-                      f"metadata.yaml) or KITTI folder (velodyne/, times.txt)")
+                      f"metadata.yaml), KITTI folder (velodyne/, times.txt) or Velodyne .pcap file")
 
 
 def _open_source(path: Path, args, nonfinite: str = "error"):
-    """(kind, ScanSource) for any supported input; ``nonfinite="keep"`` lets NaN/inf points through."""
+    """(kind, ScanSource) for any supported input; ``nonfinite="keep"`` lets NaN/inf points through.
+
+    ``--sensor auto`` infers the geometry from the first scans (:func:`legosm.sensors.infer_sensor`), says what
+    it chose on stderr and reopens the source with it; ``args.sensor_spec`` holds the spec used (None: the
+    source's own)."""
     kind = _source_kind(path)
-    sensor = _sensor(args)
+    auto = (getattr(args, "sensor", None) or "").lower() == "auto"
+    sensor = None if auto else _sensor(args)
+    src = _open_kind(kind, path, args, sensor, nonfinite)
+    if auto and (kind == "sequence" or (kind.startswith("rosbag") and src.sensor is not None)):
+        print(f"legosm: --sensor auto: the {kind} describes its sensor: {_describe_sensor(src.sensor)}",
+              file=sys.stderr)
+        auto, sensor = False, src.sensor
+    if auto:
+        from legosm.sensors import infer_sensor
+
+        n = min(len(src), 3)
+        if n == 0:
+            raise SequenceError(f"{path}: --sensor auto: the source has no scans")
+        scans = [src[i] for i in range(n)]
+        if kind == "kitti":  # the reader's rings come from its default HDL-64E model, not from the data
+            for s in scans:
+                s["ring"] = 0
+        sensor, why = infer_sensor(scans, src.stamps[:n] if n > 1 else None)
+        print(f"legosm: --sensor auto: {why}", file=sys.stderr)
+        _close(src)
+        src = _open_kind(kind, path, args, sensor, nonfinite)
+    args.sensor_spec = sensor
+    return kind, src
+
+
+def _open_kind(kind: str, path: Path, args, sensor, nonfinite: str):
     if kind == "sequence":
         from legosm.io.sequence import SequenceReader
 
-        return kind, SequenceReader(path, nonfinite=nonfinite)
+        return SequenceReader(path, nonfinite=nonfinite)
     if kind == "kitti":
         from legosm.io.kitti import KittiSequence
 
         kw = {"nonfinite": nonfinite} if sensor is None else {"sensor": sensor, "nonfinite": nonfinite}
-        return kind, KittiSequence(path, **kw)
+        return KittiSequence(path, **kw)
+    if kind == "pcap":
+        from legosm.io.velodyne_packets import PcapSource
+
+        return PcapSource(path, sensor=sensor)
     from legosm.io.rosbag import RosbagSource
 
-    return kind, RosbagSource(path, points_topic=args.topic, odom_topic=args.odom_topic, sensor=sensor)
+    return RosbagSource(path, points_topic=args.topic, odom_topic=args.odom_topic, sensor=sensor)
 
 
 def _close(src) -> None:
@@ -77,8 +114,11 @@ def _close(src) -> None:
 
 
 def _sensor(args):
+    """The ``--sensor`` choice: the spec ``_open_source`` settled on (auto), a preset, or None."""
+    if getattr(args, "sensor_spec", None) is not None:
+        return args.sensor_spec
     name = getattr(args, "sensor", None)
-    if not name:
+    if not name or name.lower() == "auto":
         return None
     from legosm.sensors import sensor_preset
 
@@ -86,12 +126,15 @@ def _sensor(args):
 
 
 def _add_source_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--topic", default="/velodyne_points", help="PointCloud2 topic (default: %(default)s)")
+    p.add_argument("--topic", default="/velodyne_points",
+                   help="scan topic of a bag: sensor_msgs/PointCloud2 or raw velodyne_msgs/VelodyneScan packets "
+                        "(default: %(default)s)")
     p.add_argument("--odom-topic", default=None,
                    help="nav_msgs/Odometry topic of the true pose: read from bags (default: the one a legosm "
                         "bag names) and written to bags (default: /ground_truth)")
     p.add_argument("--sensor", default=None, metavar="PRESET",
-                   help="LiDAR preset for sources without one: vlp16, hdl32e, os1-64")
+                   help="LiDAR for sources without one: a preset (vlp16, vlp32c, hdl32e, hdl64e, os1-32, os1-64, "
+                        "os1-128, pandar-xt32) or auto (inferred from the first scans' ring field or elevations)")
 
 
 # ------------------------------------------------------------------ info
@@ -199,6 +242,8 @@ def _slam_parser(sub):
                    help="T_world_lidar of the first scan, anchoring every output in the world frame: 'gt' (the "
                         "source's first ground-truth pose) or 'x y z qx qy qz qw' (default: identity)")
     p.add_argument("--no-maps", action="store_true", help="skip the map products (maps.enabled: false)")
+    p.add_argument("--no-deskew", action="store_true",
+                   help="the clouds are already motion-compensated (e.g. KITTI): no deskewing (deskew.enabled: false)")
     p.add_argument("--force", action="store_true", help="replace an existing OUT folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_source_options(p)
@@ -255,6 +300,8 @@ def _slam_run(args) -> int:
         cfg = cfg.with_overrides({"loop": {"method": args.loop}}, source="--loop")
     if args.no_maps:
         cfg = cfg.with_overrides({"maps": {"enabled": False}}, source="--no-maps")
+    if args.no_deskew:
+        cfg = cfg.with_overrides({"deskew": {"enabled": False}}, source="--no-deskew")
     if args.out.exists() and not args.force:
         raise LegosmError(f"output folder exists: {args.out} (use --force to replace it)")
     kind, src = _open_source(args.source, args, nonfinite="keep")
@@ -341,14 +388,32 @@ _ALIGNMENT = {"se3": "SE(3) Umeyama (as evo_ape -a)", "none": "none"}
 @_command
 def _eval_parser(sub):
     p = sub.add_parser("eval", help="score an estimated trajectory against a reference (ATE, RPE, drift, KITTI)",
-                       description="TUM files are associated by stamp (as evo), KITTI poses files matched by "
-                                   "index. Example: legosm eval --gt runs/demo/ground_truth.tum "
-                                   "--est runs/demo-slam/trajectory.tum --json runs/demo-slam/eval.json")
-    p.add_argument("--gt", type=Path, required=True, metavar="GT", help="reference trajectory file")
-    p.add_argument("--est", type=Path, required=True, metavar="EST", help="estimated trajectory file")
-    p.add_argument("--format", choices=("tum", "kitti"), default="tum",
-                   help="file format of both: tum (t x y z qx qy qz qw) or kitti (3x4 poses, no stamps) "
-                        "(default: %(default)s)")
+                       description="GT and EST may each be a TUM file (t x y z qx qy qz qw), a KITTI poses file "
+                                   "(12 values a line; stamps from --gt-times/--est-times, else the times.txt next "
+                                   "to it or at KITTI's sequences/NN/times.txt for poses/NN.txt), a KITTI odometry "
+                                   "folder (poses.txt, times.txt; calib.txt Tr turns cam0 poses into lidar poses) "
+                                   "or a ROS 1 .bag / ROS 2 bag folder (nav_msgs/Odometry, --gt-topic/--est-topic). "
+                                   "The kind is detected per path and printed. Stamped trajectories are associated "
+                                   "by stamp (as evo, --max-diff); KITTI poses without stamps are matched by index "
+                                   "and need equal counts. Examples: legosm eval --gt runs/demo/ground_truth.tum "
+                                   "--est runs/demo-slam/trajectory.tum --json runs/demo-slam/eval.json; "
+                                   "legosm eval --gt kitti/poses/07.txt --gt-times kitti/sequences/07/times.txt "
+                                   "--est out/trajectory.tum")
+    p.add_argument("--gt", type=Path, required=True, metavar="GT",
+                   help="reference: TUM or KITTI poses file, KITTI odometry folder or ROS bag")
+    p.add_argument("--est", type=Path, required=True, metavar="EST",
+                   help="estimate: TUM or KITTI poses file, KITTI odometry folder or ROS bag")
+    p.add_argument("--gt-times", type=Path, default=None, metavar="TIMES",
+                   help="KITTI times.txt of GT (seconds, one per pose; default: the times.txt next to GT)")
+    p.add_argument("--est-times", type=Path, default=None, metavar="TIMES",
+                   help="KITTI times.txt of EST (seconds, one per pose; default: the times.txt next to EST)")
+    p.add_argument("--gt-topic", default=None, metavar="TOPIC",
+                   help="nav_msgs/Odometry topic when GT is a bag (default: the bag's only one)")
+    p.add_argument("--est-topic", default=None, metavar="TOPIC",
+                   help="nav_msgs/Odometry topic when EST is a bag (default: the bag's only one)")
+    p.add_argument("--format", choices=("auto", "tum", "kitti"), default="auto",
+                   help="auto: detect each path's kind (8 values a line: TUM, 12: KITTI); tum or kitti: read both "
+                        "as that format (default: %(default)s)")
     p.add_argument("--align", choices=tuple(_ALIGNMENT), default="se3",
                    help="ATE alignment: se3 (Umeyama, as evo_ape -a) or none (default: %(default)s)")
     p.add_argument("--delta", type=float, default=1.0, metavar="N", help="RPE delta (default: 1)")
@@ -358,26 +423,42 @@ def _eval_parser(sub):
     p.add_argument("--kitti-lengths", default=None, metavar="L1,L2,...",
                    help="KITTI segment lengths in metres (default: 100,200,...,800)")
     p.add_argument("--max-diff", type=float, default=0.01, metavar="S",
-                   help="TUM association: max stamp difference in seconds (default: %(default)s)")
+                   help="association by stamp: max stamp difference in seconds (default: %(default)s)")
     p.add_argument("--json", type=Path, default=None, metavar="OUT", help="also write the metrics as flat JSON")
     p.set_defaults(handler=_eval)
 
 
 def _read_pair(args):
-    """(gt, est) matched pose by pose: TUM by stamp, KITTI by index (equal counts required)."""
+    """(gt, est, notes) matched pose by pose, and lines saying how each path was read and how they were matched.
+
+    Both stamped: associated by stamp. Else by index, which needs equal counts and the other side to be KITTI
+    too (a KITTI file without stamps cannot be matched by time to a TUM file or a bag).
+    """
+    from legosm.errors import TrajectoryError
+    from legosm.io.trajectory_file import TrajectoryKind, read_trajectory
     from legosm.metrics.trajectory import associate
+    from legosm.types import Trajectory
 
-    if args.format == "kitti":
-        from legosm.io.kitti import read_kitti_poses
-
-        gt, est = read_kitti_poses(args.gt), read_kitti_poses(args.est)
-        if len(gt) != len(est):
-            raise LegosmError(f"{args.est}: {len(est)} poses but {args.gt} has {len(gt)}: KITTI poses files have "
-                              f"no stamps, so they are matched by index and need equal counts")
-        return gt, est
-    from legosm.io.tum import read_tum
-
-    return associate(read_tum(args.gt), read_tum(args.est), args.max_diff)
+    g = read_trajectory(args.gt, times=args.gt_times, topic=args.gt_topic, kind=args.format)
+    e = read_trajectory(args.est, times=args.est_times, topic=args.est_topic, kind=args.format)
+    notes = [f"gt:  {g.path} read as {g.description}, {len(g.trajectory)} poses",
+             f"est: {e.path} read as {e.description}, {len(e.trajectory)} poses"]
+    if g.stamped and e.stamped:
+        gt, est = associate(g.trajectory, e.trajectory, args.max_diff)
+        return gt, est, notes + [f"matched: {len(gt)} poses by stamp (within {args.max_diff:g} s)"]
+    kitti = (TrajectoryKind.KITTI_POSES, TrajectoryKind.KITTI_FOLDER)
+    side, bare, other = ("est", e, g) if not e.stamped else ("gt", g, e)
+    if other.kind not in kitti:
+        raise TrajectoryError(f"{bare.path}: KITTI poses without stamps cannot be matched by time to {other.path} "
+                              f"({other.kind.label}): pass --{side}-times (a KITTI times.txt, one stamp per pose)")
+    if len(g.trajectory) != len(e.trajectory):
+        hint = "" if not other.stamped else f", or pass --{side}-times"
+        raise TrajectoryError(f"{bare.path}: {len(bare.trajectory)} poses but {other.path} has "
+                              f"{len(other.trajectory)}: KITTI poses without stamps are matched by index and need "
+                              f"equal counts{hint}")
+    stamps = other.trajectory.stamps  # the stamped side's, or 0, 1, 2, ... on both
+    gt, est = Trajectory(stamps, g.trajectory.poses), Trajectory(stamps, e.trajectory.poses)
+    return gt, est, notes + [f"matched: {len(gt)} poses by index (KITTI poses without stamps)"]
 
 
 def _kitti_lengths(text: str | None):
@@ -403,11 +484,13 @@ def _eval(args) -> int:
     from legosm.metrics.trajectory import KITTI_LENGTHS_M, trajectory_metrics
 
     lengths = _kitti_lengths(args.kitti_lengths)
-    gt, est = _read_pair(args)
+    gt, est, notes = _read_pair(args)
     unit = args.delta_unit
     delta = int(args.delta) if unit == "scans" and float(args.delta).is_integer() else args.delta
     m = trajectory_metrics(gt, est, rpe_delta=delta, rpe_unit=unit, kitti_lengths=lengths,
                            align=args.align == "se3")
+    for line in notes:
+        print(line)
     print(f"alignment: {_ALIGNMENT[args.align]}")
     stats = ("rmse", "mean", "median", "std", "min", "max")
     t = Table(title=f"{args.est} vs {args.gt} ({len(gt)} poses)")

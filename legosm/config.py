@@ -40,6 +40,11 @@ class ProjectionConfig(_Strict):
     min_range_m: float = Field(default=1.0, ge=0)
     max_range_m: float | None = Field(default=None, gt=0)
     """None: the sensor's own maximum range."""
+    max_rings: int | None = Field(default=32, ge=1)
+    max_columns: int | None = Field(default=2048, ge=16)
+    """A denser sensor is processed on every k-th ring (and every m-th column) so that the range image stays within
+    these (:func:`legosm.frontend.projection.decimated`; None: all). A 64-beam sensor on 32 rings: 2.7 -> see the
+    README's dense-sensor table for scans/s and accuracy."""
 
 
 class GroundConfig(_Strict):
@@ -162,8 +167,14 @@ class OdometryConfig(_Strict):
     """A current point matches the nearest planar reference point within this distance."""
     max_step_m: float = Field(default=0.3, gt=0)
     max_step_deg: float = Field(default=5.0, gt=0)
-    """A result further than this from the constant-velocity guess is rejected (the guess is
-    kept). Not in LeGO-LOAM: its solve can diverge in featureless corridors."""
+    unpredicted_passes: int = Field(default=8, ge=1)
+    """The first registration (no velocity known) is solved up to this many times, each from the last result."""
+    max_step_fraction: float = Field(default=0.5, ge=0)
+    """Step gate: a result further than ``max_step_m + max_step_fraction * |guess|`` (and the same in degrees)
+    from the constant-velocity guess is rejected and the guess kept (counted in ``rejected_odometry``, logged).
+    The gate grows with the predicted motion, so it means the same for a 0.3 m/s crawler and a 30 m/s car
+    (a fixed 0.3 m rejected every step of a KITTI drive that started at 14 m/s); the first registration, with
+    no velocity known yet, is not gated. Not in LeGO-LOAM: its solve can diverge in featureless corridors."""
 
 
 class MappingConfig(_Strict):
@@ -185,6 +196,11 @@ class MappingConfig(_Strict):
     drifting keyframe (narrow corridor ATE 0.04-2.75 m over seeds 0-4). 'recent' = the last
     ``local_map_keyframes``; 'lego' = LeGO-LOAM's rule, 'recent' when loop closure is on and 'radius'
     otherwise (two-lap loop corridor, euclidean: 0.6 m lost on a 23 m straight, 8 of 140 loops false)."""
+    voxel_keyframes: int = Field(default=3, ge=1)
+    """'voxel': a voxel holds the mean of the first N keyframes that reached it (1: the first keyframe only, as
+    issue 17 first built it). One sweep's voxel centroid carries its range noise (sigma 1 cm); the first 3
+    keyframes span 0.6 m of travel, too little to drift. With knn 8, seeds 0-4: simple_loop_short path length
+    +0.49..+0.57 % (1) -> +0.40..+0.44 % (3), loop_corridor_short +0.24..+0.43 % -> +0.25..+0.29 %."""
     local_map_recrop_m: float = Field(default=2.0, gt=0)
     """'voxel': crop the map again around the robot after this much travel (also after every new keyframe)."""
     local_map_radius_m: float = Field(default=50.0, gt=0)
@@ -195,7 +211,11 @@ class MappingConfig(_Strict):
     surf_leaf_m: float = Field(default=0.2, gt=0)
     """LeGO-LOAM: 0.4 m. In a 2 m corridor 0.4 m voxel centroids at floor-wall junctions tilt the
     fitted floor planes (10 % of floor matches off by > 15 deg), a 2 cm z / 0.2 deg bias per scan."""
-    knn: int = Field(default=5, ge=3)
+    knn: int = Field(default=8, ge=3)
+    """Map neighbours per edge line / plane fit. LeGO-LOAM: 5. Five noisy voxel centroids give a plane whose
+    offset jitters: the z of the mapped pose jittered 6 mm per scan (simple_loop_short seed 2) and added
+    +0.85 % to the path length; 8 neighbours: 3.5 mm, +0.55 %, and loop_corridor_short seed 4 (ATE 0.27 m with 5:
+    a plane fit across the wall corner in a turn) 0.011 m. Costs about 10 % of the scan rate."""
     max_sq_dist_m2: float = Field(default=1.0, gt=0)
     line_ratio: float = Field(default=3.0, gt=1)
     plane_tolerance_m: float = Field(default=0.05, gt=0)
@@ -212,7 +232,10 @@ class MappingConfig(_Strict):
     """LeGO-LOAM 100; off by default (see OdometryConfig.degeneracy_eigen for the measurements)."""
     max_correction_m: float = Field(default=1.0, gt=0)
     max_correction_deg: float = Field(default=10.0, gt=0)
-    """A refinement that moves the guess further than this is rejected (guess kept)."""
+    max_correction_fraction: float = Field(default=0.5, ge=0)
+    """A refinement that moves the guess further than ``max_correction_m + max_correction_fraction * |motion|``
+    (``|motion|`` = the odometry's travel since the last mapped scan; the same in degrees) is rejected, the guess
+    kept and counted in ``rejected_mapping``."""
 
 
 class BackendConfig(_Strict):

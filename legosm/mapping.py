@@ -31,6 +31,8 @@ class MapMatchResult:
     min_eigen: float = float("nan")
     iterations: int = 0
     correspondences: int = 0
+    rejected: bool = False
+    """The refinement moved further than the correction gate: T is the guess."""
 
 
 class ScanToMapMatcher:
@@ -91,8 +93,10 @@ class ScanToMapMatcher:
         sel = np.nonzero(ok)[0][flat]
         return sel, n[flat], off[flat]
 
-    def refine(self, corner_lidar: np.ndarray, surf_lidar: np.ndarray, T_guess: np.ndarray) -> MapMatchResult:
-        """T_world_lidar of a scan from its corner and surf clouds (lidar frame, metres)."""
+    def refine(self, corner_lidar: np.ndarray, surf_lidar: np.ndarray, T_guess: np.ndarray,
+               motion: tuple[float, float] = (0.0, 0.0)) -> MapMatchResult:
+        """T_world_lidar of a scan from its corner and surf clouds (lidar frame, metres). ``motion`` (m, deg):
+        the odometry's travel since the last mapped scan, which widens the correction gate."""
         c = self.cfg
         T = np.array(T_guess, dtype=np.float64)
         if not self.map_ready:
@@ -136,9 +140,10 @@ class ScanToMapMatcher:
             if np.degrees(np.linalg.norm(xi[3:])) < c.converge_rot_deg and np.linalg.norm(xi[:3]) < c.converge_trans_m:
                 break
         moved_m, turned_deg = pose_distance(T_guess, T)
-        if moved_m > c.max_correction_m or turned_deg > c.max_correction_deg:
+        if (moved_m > c.max_correction_m + c.max_correction_fraction * motion[0]
+                or turned_deg > c.max_correction_deg + c.max_correction_fraction * motion[1]):
             return MapMatchResult(np.array(T_guess, dtype=np.float64), ok=False, degenerate=degenerate,
-                                  min_eigen=min_eig, iterations=it + 1, correspondences=n_corr)
+                                  min_eigen=min_eig, iterations=it + 1, correspondences=n_corr, rejected=True)
         return MapMatchResult(T, ok=done, degenerate=degenerate, min_eigen=min_eig, iterations=it + 1,
                               correspondences=n_corr)
 
@@ -224,26 +229,34 @@ def _world_keys(xyz: np.ndarray, leaf_m: float) -> np.ndarray:
 
 
 class FirstComeVoxels:
-    """A world-frame voxel map that keeps, per voxel, the centroid of the first cloud that reached it.
+    """A world-frame voxel map whose voxels hold the mean of the first ``max_clouds`` clouds that reached them.
 
-    Later clouds only fill voxels still empty, so what the map says about a place is fixed by its first
-    observation and cannot be dragged along by the newest (drifting) keyframes (the idea of iVox in
-    Faster-LIO and of ikd-tree's insertion in FAST-LIO2: add where the map has nothing).
+    Each inserted cloud contributes its own centroid per voxel; a voxel that already holds ``max_clouds``
+    contributions ignores later clouds, so what the map says about a place is fixed by its first
+    observations and cannot be dragged along by the newest (drifting) keyframes (the idea of iVox in
+    Faster-LIO and of ikd-tree's insertion in FAST-LIO2: add where the map has little). ``max_clouds=1`` keeps
+    the first cloud only; a few (keyframes 0.3 m apart) average the range noise of single sweeps away.
     """
 
-    def __init__(self, leaf_m: float):
+    def __init__(self, leaf_m: float, max_clouds: int = 1):
+        if max_clouds < 1:
+            raise ValueError(f"max_clouds must be >= 1, got {max_clouds}")
         self.leaf_m = float(leaf_m)
+        self.max_clouds = int(max_clouds)
         self.clear()
 
     def clear(self) -> None:
         self._keys = np.zeros(0, dtype=np.int64)  # sorted
-        self._xyz = np.zeros((0, 3))               # in key order
+        self._sum = np.zeros((0, 3))               # sum of the contributing centroids, in key order
+        self._n = np.zeros(0, dtype=np.int64)      # contributions per voxel
+        self._xyz = np.zeros((0, 3))
 
     def __len__(self) -> int:
         return len(self._keys)
 
     def insert(self, xyz_world: np.ndarray) -> int:
-        """Add the voxel centroids of ``xyz_world`` (N, 3) where the map is empty; returns how many."""
+        """Add the voxel centroids of ``xyz_world`` (N, 3) to voxels with fewer than ``max_clouds``
+        contributions; returns how many voxels changed."""
         xyz = np.asarray(xyz_world, dtype=np.float64).reshape(-1, 3)
         if len(xyz) == 0:
             return 0
@@ -251,13 +264,25 @@ class FirstComeVoxels:
         uk = np.unique(keys)
         cent = voxel_downsample(xyz, self.leaf_m, keys=keys)  # centroids in the order of uk
         pos = np.searchsorted(self._keys, uk)
-        new = (pos >= len(self._keys)) | (self._keys[np.minimum(pos, len(self._keys) - 1)] != uk) \
-            if len(self._keys) else np.ones(len(uk), bool)
-        if not new.any():
-            return 0
-        self._keys = np.insert(self._keys, pos[new], uk[new])
-        self._xyz = np.insert(self._xyz, pos[new], cent[new], axis=0)
-        return int(np.count_nonzero(new))
+        if len(self._keys):
+            hit = (pos < len(self._keys)) & (self._keys[np.minimum(pos, len(self._keys) - 1)] == uk)
+        else:
+            hit = np.zeros(len(uk), bool)
+        room = hit.copy()
+        room[hit] = self._n[pos[hit]] < self.max_clouds
+        grow = pos[room]  # distinct voxels (uk is unique)
+        if len(grow):
+            self._sum[grow] += cent[room]
+            self._n[grow] += 1
+        new = ~hit
+        if new.any():
+            self._keys = np.insert(self._keys, pos[new], uk[new])
+            self._sum = np.insert(self._sum, pos[new], cent[new], axis=0)
+            self._n = np.insert(self._n, pos[new], 1)
+        changed = int(np.count_nonzero(new)) + len(grow)
+        if changed:
+            self._xyz = self._sum / self._n[:, None]
+        return changed
 
     def within(self, position: np.ndarray, radius_m: float) -> np.ndarray:
         """(M, 3) voxel centroids within ``radius_m`` of ``position`` (world, metres)."""
@@ -281,8 +306,8 @@ class VoxelLocalMap:
 
     def __init__(self, cfg: MappingConfig | None = None):
         self.cfg = cfg or MappingConfig()
-        self._corner = FirstComeVoxels(self.cfg.corner_leaf_m)
-        self._surf = FirstComeVoxels(self.cfg.surf_leaf_m)
+        self._corner = FirstComeVoxels(self.cfg.corner_leaf_m, self.cfg.voxel_keyframes)
+        self._surf = FirstComeVoxels(self.cfg.surf_leaf_m, self.cfg.voxel_keyframes)
         self._inserted = 0
         self._crop_at: np.ndarray | None = None
         self._clouds = (np.zeros((0, 3)), np.zeros((0, 3)))

@@ -19,7 +19,7 @@ from legosm.frontend.deskew import deskew_points, motion_per_period, point_times
 from legosm.frontend.features import extract_features
 from legosm.frontend.ground import ground_rows_for, mark_ground
 from legosm.frontend.odometry import ScanToScanOdometry
-from legosm.frontend.projection import project
+from legosm.frontend.projection import decimated, project, rows_of
 from legosm.frontend.segmentation import segment
 from legosm.lie import orthonormalize, pose_distance
 from legosm.mapping import LocalMap, ScanToMapMatcher, VoxelLocalMap, keyframe_due
@@ -27,9 +27,12 @@ from legosm.sensors import SensorSpec, sensor_preset
 from legosm.types import SCAN_DTYPE, Keyframe, Trajectory, se3_inverse
 from legosm.voxel import voxel_downsample
 
-__all__ = ["Estimate", "LegoSM", "STAGES"]
+__all__ = ["Estimate", "LegoSM", "STAGES", "MAX_REJECTIONS"]
 
 log = logging.getLogger("legosm")
+
+MAX_REJECTIONS = 2
+"""After this many odometry steps in a row rejected by the step gate, the next one is accepted ungated."""
 
 STAGES = ("projection", "ground", "segmentation", "features", "deskew", "odometry", "mapping",
           "backend", "loop", "total")
@@ -82,8 +85,13 @@ class LegoSM:
 
         self.config = config or LegoSMConfig()
         self.T_world_slam = np.eye(4) if initial_pose is None else orthonormalize(np.asarray(initial_pose, float))
-        self.sensor = sensor_preset(sensor) if isinstance(sensor, str) else sensor
+        self.T_out = self.T_world_slam
+        """Output world <- internal frame: ``T_world_slam`` times the inverse of scan 0's stamp pose."""
+        self.input_sensor = sensor_preset(sensor) if isinstance(sensor, str) else sensor
         c = self.config
+        # A dense sensor runs on a ring/column subset (projection.max_rings / max_columns): self.sensor is what the
+        # pipeline processes, self.input_sensor what the scans come from.
+        self.sensor, self._ring_stride, _ = decimated(self.input_sensor, c.projection)
         self.ground_rows = ground_rows_for(self.sensor, c.ground)
         self._odometry = ScanToScanOdometry(c.odometry)
         self._matcher = ScanToMapMatcher(c.mapping)
@@ -115,9 +123,11 @@ class LegoSM:
         self._map_last: tuple[np.ndarray, float] | None = None  # (pose, stamp) of the last map cloud
         self._map_clouds: list = []  # (scan index, stamp, (keyframe id, T_keyframe_cloud), cloud) per map keyframe
         self._last_loop_stamp = -np.inf
+        self._rejections = 0  # consecutive rejected odometry steps
         self._timing: dict[str, list[float]] = {s: [] for s in STAGES}
         self.counters = {"dropped_nonfinite": 0, "skipped_scans": 0, "time_from_azimuth": 0,
-                         "degenerate_odometry": 0, "degenerate_mapping": 0, "mapped": 0}
+                         "degenerate_odometry": 0, "degenerate_mapping": 0, "mapped": 0,
+                         "rejected_odometry": 0, "rejected_mapping": 0}
 
     # ------------------------------------------------------------------ input
 
@@ -156,6 +166,11 @@ class LegoSM:
         if derived:
             scan["time"] = times
             self.counters["time_from_azimuth"] += 1
+        if self._ring_stride > 1:
+            rows = rows_of(scan, self.input_sensor, c.projection)
+            keep = rows % self._ring_stride == 0
+            scan = scan[keep]
+            scan["ring"] = rows[keep] // self._ring_stride
 
         t0 = time.perf_counter()
         image = project(scan, self.sensor, c.projection)
@@ -186,9 +201,17 @@ class LegoSM:
         degenerate_odom = False
         if self._odometry.has_reference:
             guess = motion_per_period(self._motion, self._motion_dt, dt)
-            res = self._odometry.register(sharp, flat, guess, walls)
+            # No gate while the motion is unknown (first registration: the guess is zero motion, whatever the
+            # speed) or after MAX_REJECTIONS in a row (the velocity estimate is stale, not every solve wrong).
+            gate = self._motion_dt > 0 and self._rejections < MAX_REJECTIONS
+            res = self._odometry.register(sharp, flat, guess, walls, gate=gate)
             T_prev_cur = res.T_prev_cur
             degenerate_odom = any(res.degenerate)
+            if res.info.get("rejected"):
+                self._rejections += 1
+                self._reject("odometry", idx, stamp, "odometry step far from the constant-velocity guess")
+            else:
+                self._rejections = 0
         else:
             T_prev_cur = np.eye(4)
         self._T_odom = orthonormalize(self._T_odom @ T_prev_cur)
@@ -211,6 +234,8 @@ class LegoSM:
 
         # Internal poses are at the deskew reference time; outputs at the stamp.
         self._T_ref_stamp = reference_to_stamp(motion, c.deskew.reference) if motion is not None else np.eye(4)
+        if idx == 1:
+            self._fix_first_stamp()
         est = Estimate(index=idx, stamp=stamp, T_world_lidar=np.eye(4), T_odom_lidar=self._T_odom @ self._T_ref_stamp,
                        degenerate_odometry=degenerate_odom, n_points=len(scan), n_dropped_nonfinite=dropped,
                        time_from_azimuth=derived)
@@ -224,6 +249,27 @@ class LegoSM:
             self._map_cloud(idx, stamp, T_ref, image, motion)
         est.T_world_lidar = T_ref @ self._T_ref_stamp
         return self._finish(est, tm, t_all)
+
+    def _fix_first_stamp(self) -> None:
+        """Once the first motion is known (scan 1): give scan 0 its pose at its stamp and make that the output
+        origin. The internal world frame is scan 0's lidar frame at the deskew reference time (mid-sweep), but
+        scan 0 had no motion to go from there to its stamp; a sensor already moving (a drive recorded from
+        14 m/s) put every output half a sweep of travel (0.7 m) off."""
+        E = self._T_ref_stamp  # this scan's motion model is the best estimate of scan 0's
+        self.T_out = self.T_world_slam @ se3_inverse(E)
+        e0 = self.estimates[0]
+        e0.T_world_lidar, e0.T_odom_lidar = E.copy(), E.copy()
+        self._odom[0] = E.copy()
+        self._anchor[0] = self._anchor_of(E)
+
+    def _reject(self, what: str, idx: int, stamp: float, why: str) -> None:
+        """Count a rejected estimate; warn on the first of each kind and every 100th."""
+        key = f"rejected_{what}"
+        self.counters[key] += 1
+        n = self.counters[key]
+        if n == 1 or n % 100 == 0:
+            log.warning("scan %d at %.3f s: %s, kept the guess (%d %s estimates rejected so far)",
+                        idx, stamp, why, n, what)
 
     def _deskew_motion(self) -> np.ndarray:
         """Lidar motion over one period for deskewing: the mean velocity of the last
@@ -281,7 +327,7 @@ class LegoSM:
         out = np.empty((len(anchors), 4, 4))
         for i, (k, rel) in enumerate(anchors):
             out[i] = rel if k < 0 else self.keyframes[k].T_world_lidar @ rel
-        return self.T_world_slam @ out
+        return self.T_out @ out
 
     def map_keyframes(self):
         """The map keyframes under their current (loop-corrected) poses (:class:`legosm.maps.MapKeyframes`)."""
@@ -304,9 +350,11 @@ class LegoSM:
             cm, sm, changed = self._local_map.build(self.keyframes, guess[:3, 3])
             if changed:
                 self._matcher.set_map(cm, sm)
-            res = self._matcher.refine(corner, surf, guess)
+            res = self._matcher.refine(corner, surf, guess, pose_distance(self._T_odom_at_map, self._T_odom))
             T = res.T_world_lidar
             est.degenerate_mapping = res.degenerate
+            if res.rejected:
+                self._reject("mapping", idx, stamp, "scan-to-map correction beyond the gate")
         self._T_aft, self._T_odom_at_map, self._last_map_stamp = orthonormalize(T), self._T_odom.copy(), stamp
         T = self._T_aft
         est.mapped = True
@@ -396,7 +444,7 @@ class LegoSM:
 
     def odometry(self) -> Trajectory:
         """Front-end odometry T_odom_lidar of every processed scan."""
-        return Trajectory(np.array(self._stamps), self.T_world_slam @ np.array(self._odom).reshape(-1, 4, 4))
+        return Trajectory(np.array(self._stamps), self.T_out @ np.array(self._odom).reshape(-1, 4, 4))
 
     def timing(self) -> dict:
         """Per stage median and p95 ms over the processed scans, and scans per second."""

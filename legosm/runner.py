@@ -83,7 +83,7 @@ def write_slam_outputs(pipe, out: Path, extra_config: dict | None = None, maps=N
         maps.keyframes.save(out / "map_keyframes.npz")
         timing["maps"] = {**maps.summary(), "bytes": write_map_products(maps, out)}
     atomic_write_text(out / "timing.json", json.dumps(timing, indent=2) + "\n")
-    doc = {"sensor": pipe.sensor.model_dump(mode="json"), "slam": pipe.config.model_dump(mode="json")}
+    doc = {"sensor": pipe.input_sensor.model_dump(mode="json"), "slam": pipe.config.model_dump(mode="json")}
     doc.update(extra_config or {})
     atomic_write_text(out / "config.yaml", yaml.safe_dump(doc, sort_keys=False))
 
@@ -112,9 +112,14 @@ def run_slam(source, out=None, config: LegoSMConfig | None = None, *, sensor: Se
     c = pipe.counters
     if c["dropped_nonfinite"]:
         log.warning("dropped %d NaN/inf points", c["dropped_nonfinite"])
-    if c["time_from_azimuth"]:
-        log.warning("%d scans had no per-point time: derived from azimuth (%s, %s spin)", c["time_from_azimuth"],
-                    sensor.name, sensor.rotation)
+    if c["time_from_azimuth"] and pipe.config.deskew.enabled:
+        log.warning("%d scans had no per-point time: derived from azimuth (%s, %s spin); if the clouds are "
+                    "already motion-compensated, turn deskewing off (legosm slam --no-deskew)",
+                    c["time_from_azimuth"], sensor.name, sensor.rotation)
+    for what in ("odometry", "mapping"):
+        if c.get(f"rejected_{what}"):
+            log.warning("%d of %d %s estimates rejected by the step gates (guess kept)", c[f"rejected_{what}"], n,
+                        what)
     if c["skipped_scans"]:
         log.warning("%d empty scans skipped (poses extrapolated)", c["skipped_scans"])
     maps = None

@@ -79,7 +79,7 @@ METRIC_KEYS: tuple[str, ...] = (
 LIDAR_MODELS: tuple[str, ...] = tuple(SENSOR_PRESETS)
 
 MetricKey = Literal[METRIC_KEYS]  # type: ignore[valid-type]
-LidarModel = Literal["vlp16", "hdl32e", "os1-64"]
+LidarModel = Literal["vlp16", "vlp32c", "hdl32e", "hdl64e", "os1-64", "os1-32", "os1-128", "pandar-xt32"]
 assert get_args(LidarModel) == LIDAR_MODELS, "LidarModel must list the presets of legosm.sensors"
 
 # Strict scalars: YAML gives real types, so "0.8" (a string) or `true` is never a number.

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from legosm.config import DeskewConfig
-from legosm.lie import interpolate_motion, se3_exp, se3_log
+from legosm.lie import interpolate_motion, se3_exp, se3_log, so3_log
 from legosm.sensors import SensorSpec
 
 __all__ = ["point_times", "motion_per_period", "deskew_points", "reference_to_stamp"]
@@ -54,11 +54,23 @@ def deskew_points(xyz: np.ndarray, time_s: np.ndarray, T_motion: np.ndarray, per
 
     ``reference`` 0 is the scan stamp (LOAM), 0.5 the middle of the sweep.
     """
-    xyz = np.asarray(xyz, dtype=np.float64)
+    xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
     if len(xyz) == 0:
-        return xyz.reshape(0, 3)
-    R, t = interpolate_motion(T_motion, np.asarray(time_s, dtype=np.float64) / period_s - reference)
-    return np.einsum("nij,nj->ni", R, xyz) + t
+        return xyz
+    s = np.asarray(time_s, dtype=np.float64).reshape(-1) / period_s - reference
+    # Exactly interpolate_motion's Exp(s Log R) x + s t, as Rodrigues' formula on the points (no (N, 3, 3) stack:
+    # 100 k points of a 64-beam sweep took 40 ms that way).
+    phi = so3_log(np.asarray(T_motion, dtype=np.float64)[:3, :3])
+    out = xyz + s[:, None] * np.asarray(T_motion, dtype=np.float64)[:3, 3][None, :]
+    theta = float(np.linalg.norm(phi))
+    if theta < 1e-12:
+        return out
+    k = phi / theta
+    a = s * theta
+    c, sn = np.cos(a)[:, None], np.sin(a)[:, None]
+    kx = np.cross(k[None, :], xyz)
+    kdx = (xyz @ k)[:, None]
+    return out + xyz * (c - 1.0) + kx * sn + k[None, :] * kdx * (1.0 - c)
 
 
 def reference_to_stamp(T_motion: np.ndarray, reference: float) -> np.ndarray:

@@ -125,6 +125,7 @@ class ScanToScanOdometry:
         self._surf = None
         self._wall = None
         self._edge_ok = True
+        self._predicted = True
 
     def set_reference(self, less_sharp_xyz, less_sharp_ring, less_flat_xyz, less_flat_ring,
                       less_flat_ground=None) -> None:
@@ -282,7 +283,7 @@ class ScanToScanOdometry:
                 P, eig, degen = degeneracy_projection(J.T @ J, cfg.degeneracy_eigen)
                 min_eig = eig if np.isnan(min_eig) else min(min_eig, eig)
                 degenerate |= degen
-            delta = solve_projected(J, r, P, cfg.prior_weight, offset)
+            delta = solve_projected(J, r, P, cfg.prior_weight if self._predicted else 0.0, offset)
             if not np.all(np.isfinite(delta)):
                 delta = np.zeros(3)
             offset += delta
@@ -295,13 +296,15 @@ class ScanToScanOdometry:
                 break
         return T, min_eig, degenerate, n_corr, it + 1
 
-    def register(self, sharp_xyz, flat_xyz, T_guess: np.ndarray, wall_xyz=None) -> OdometryResult:
+    def register(self, sharp_xyz, flat_xyz, T_guess: np.ndarray, wall_xyz=None, gate: bool = True) -> OdometryResult:
         """T_prev_cur from the current sharp (edge) and flat (ground) features, metres, current frame;
-        ``wall_xyz``: the current non-ground planar points for step 2 (``wall_planes``)."""
+        ``wall_xyz``: the current non-ground planar points for step 2 (``wall_planes``). ``gate=False`` (no
+        velocity known yet: the guess is no prediction) skips the step gate and the prior."""
         T = np.array(T_guess, dtype=np.float64)
         if not self.has_reference:
             return OdometryResult(T, ok=False)
         c = self.cfg
+        self._predicted = gate  # an unpredicted guess is no prior either
         flat = np.asarray(flat_xyz, dtype=np.float64).reshape(-1, 3)
         sharp = np.asarray(sharp_xyz, dtype=np.float64).reshape(-1, 3)
         walls = None
@@ -316,15 +319,23 @@ class ScanToScanOdometry:
             run1, run2 = run1 and len(flat) > 0, run2 and (len(sharp) > 0 or walls is not None)
         if not (run1 or run2):
             return OdometryResult(T, ok=False)
-        e1 = (np.nan, False, 0, 0)
-        if run1:
-            T, *e1 = self._step(T, flat, "plane", STEP1)
-        e2 = (np.nan, False, 0, 0)
-        if run2:
-            T, *e2 = self._step(T, sharp if self._edge_ok else np.zeros((0, 3)), "edge", STEP2, walls)
+        e1 = e2 = (np.nan, False, 0, 0)
+        # Without a prediction the guess may be metres off (a drive recorded from speed): the robust weights
+        # then drop the far matches after ``weight_after_iteration`` iterations, so solve again from the result
+        # until it settles (at most ``unpredicted_passes`` times).
+        for _ in range(1 if gate else c.unpredicted_passes):
+            T_pass = T
+            if run1:
+                T, *e1 = self._step(T, flat, "plane", STEP1)
+            if run2:
+                T, *e2 = self._step(T, sharp if self._edge_ok else np.zeros((0, 3)), "edge", STEP2, walls)
+            if pose_distance(T_pass, T)[0] < 10 * c.converge_trans_m:
+                break
         moved_m, turned_deg = pose_distance(T_guess, T)
-        if moved_m > self.cfg.max_step_m or turned_deg > self.cfg.max_step_deg:
-            # A jump no crawler makes between two sweeps: a diverged solve, keep the motion model.
+        pred_m, pred_deg = pose_distance(np.eye(4), T_guess)
+        if gate and (moved_m > c.max_step_m + c.max_step_fraction * pred_m
+                     or turned_deg > c.max_step_deg + c.max_step_fraction * pred_deg):
+            # Far more change of velocity in one sweep than the motion allows: a diverged solve, keep the model.
             return OdometryResult(np.array(T_guess, dtype=np.float64), ok=False, degenerate=(bool(e1[1]), bool(e2[1])),
                                   min_eigen=(e1[0], e2[0]), iterations=(e1[3], e2[3]),
                                   correspondences=(e1[2], e2[2]), info={"rejected": True})

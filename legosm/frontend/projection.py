@@ -15,7 +15,7 @@ from legosm.io.source import ring_from_elevation
 from legosm.sensors import SensorSpec
 from legosm.types import validate_scan
 
-__all__ = ["RangeImage", "project", "column_of_azimuth"]
+__all__ = ["RangeImage", "project", "column_of_azimuth", "rows_of", "decimated"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,34 @@ def column_of_azimuth(azimuth_rad: np.ndarray, cols: int) -> np.ndarray:
     return (rounded + cols // 2) % cols
 
 
+def rows_of(scan: np.ndarray, sensor: SensorSpec, cfg: ProjectionConfig) -> np.ndarray:
+    """(N,) int64 range-image row (ring, 0 = lowest beam) of each point, by ``cfg.ring_source``."""
+    source = cfg.ring_source
+    if source == "auto":
+        source = "elevation" if (sensor.rings > 1 and len(scan) and not np.any(scan["ring"])) else "field"
+    if source == "field":
+        return scan["ring"].astype(np.int64)
+    if source == "elevation":
+        return ring_from_elevation(scan["x"], scan["y"], scan["z"], sensor.elevations_deg).astype(np.int64)
+    raise ScanError(f"project: unknown ring_source {cfg.ring_source!r}")  # pragma: no cover - Literal forbids it
+
+
+def decimated(sensor: SensorSpec, cfg: ProjectionConfig) -> tuple[SensorSpec, int, int]:
+    """(processing sensor, ring stride, column stride) for ``cfg.max_rings`` / ``cfg.max_columns``.
+
+    A dense sensor is processed on every k-th ring from the lowest (k = ceil(rings / max_rings)) and a range image
+    of columns / m columns (m = ceil(columns / max_columns)), one point per pixel as LeGO-LOAM's fixed-size image
+    keeps: a 64-beam HDL-64E becomes a 32 x 1024 image."""
+    k = -(-sensor.rings // cfg.max_rings) if cfg.max_rings else 1
+    m = -(-sensor.columns // cfg.max_columns) if cfg.max_columns else 1
+    if k == 1 and m == 1:
+        return sensor, 1, 1
+    el = sensor.elevations_deg[::k]
+    name = f"{sensor.name}/{k}x{m}"
+    return SensorSpec(**{**sensor.model_dump(), "name": name, "rings": len(el), "elevations_deg": el,
+                         "columns": sensor.columns // m}), k, m
+
+
 def project(scan: np.ndarray, sensor: SensorSpec, cfg: ProjectionConfig) -> RangeImage:
     """Project a Scan (:data:`legosm.types.SCAN_DTYPE`, lidar frame) onto a ``sensor.rings`` x
     ``sensor.columns`` range image.
@@ -69,15 +97,7 @@ def project(scan: np.ndarray, sensor: SensorSpec, cfg: ProjectionConfig) -> Rang
     y = scan["y"].astype(np.float64)
     z = scan["z"].astype(np.float64)
 
-    source = cfg.ring_source
-    if source == "auto":
-        source = "elevation" if (R > 1 and n and not np.any(scan["ring"])) else "field"
-    if source == "field":
-        row = scan["ring"].astype(np.int64)
-    elif source == "elevation":
-        row = ring_from_elevation(x, y, z, sensor.elevations_deg).astype(np.int64)
-    else:  # pragma: no cover - the config's Literal forbids it
-        raise ScanError(f"project: unknown ring_source {cfg.ring_source!r}")
+    row = rows_of(scan, sensor, cfg)
 
     rng = np.sqrt(x * x + y * y + z * z)
     max_range = cfg.max_range_m if cfg.max_range_m is not None else sensor.max_range_m

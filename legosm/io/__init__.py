@@ -1,6 +1,6 @@
-"""File formats and scan sources: sequence folders, TUM, KITTI, ROS bags.
+"""File formats and scan sources: sequence folders, TUM, KITTI, ROS bags, Velodyne pcaps.
 
-Submodules import lazily heavy dependencies (``rosbags``) only when used.
+Submodules import lazily heavy dependencies (``rosbags``, ``velodyne_decoder``) only when used.
 """
 from legosm.io.atomic import atomic_dir, atomic_path, atomic_write_bytes, atomic_write_text
 from legosm.io.kitti import KittiSequence, read_kitti_poses, read_kitti_times, write_kitti_poses
@@ -15,12 +15,17 @@ __all__ = [
     "ScanSource", "ring_from_elevation",
     "read_tum", "write_tum",
     "RosbagSource", "write_rosbag",
+    "PcapSource", "is_pcap",
 ]
 
 
-def __getattr__(name):  # lazy: rosbags is imported only when a bag is used
+def __getattr__(name):  # lazy: rosbags / velodyne_decoder are imported only when used
     if name in ("RosbagSource", "write_rosbag"):
         from legosm.io import rosbag
 
         return getattr(rosbag, name)
+    if name in ("PcapSource", "is_pcap"):
+        from legosm.io import velodyne_packets
+
+        return getattr(velodyne_packets, name)
     raise AttributeError(f"module 'legosm.io' has no attribute {name!r}")

@@ -16,7 +16,7 @@ from legosm.errors import FormatError, SequenceError, TrajectoryError
 from legosm.io.atomic import atomic_write_text
 from legosm.io.source import nonfinite_allowed, ring_from_elevation
 from legosm.io.tum import _check_stamps, _rows_from_text
-from legosm.sensors import SensorSpec
+from legosm.sensors import SENSOR_PRESETS, SensorSpec
 from legosm.types import SCAN_DTYPE, Trajectory, is_se3, se3_inverse, validate_scan
 
 __all__ = [
@@ -25,21 +25,15 @@ __all__ = [
     "read_kitti_times",
     "read_kitti_bin",
     "read_kitti_calib",
+    "read_kitti_tr",
+    "lidar_poses_from_cam0",
     "KittiSequence",
     "KITTI_HDL64",
 ]
 
-#: Velodyne HDL-64E as used for the KITTI ring model: 64 beams evenly -24.9..+2.0 deg.
+#: Velodyne HDL-64E of KITTI: the ``hdl64e`` preset (two blocks of 32 beams, 1/3 and 1/2 deg apart).
 #: ``columns`` (2048) is the usual range-image width for KITTI, not a driver constant.
-KITTI_HDL64 = SensorSpec(
-    name="hdl64e-kitti",
-    rings=64,
-    elevations_deg=tuple(float(v) for v in np.round(np.linspace(-24.9, 2.0, 64), 6)),
-    columns=2048,
-    rate_hz=10.0,
-    min_range_m=0.9,
-    max_range_m=120.0,
-)
+KITTI_HDL64 = SENSOR_PRESETS["hdl64e"]
 
 
 def _read_text(path: Path, what: str) -> str:
@@ -114,6 +108,25 @@ def read_kitti_calib(path) -> dict[str, np.ndarray]:
     return out
 
 
+def read_kitti_tr(path) -> np.ndarray:
+    """T_cam0_velo (4x4): the ``Tr`` entry of a KITTI ``calib.txt``."""
+    mats = read_kitti_calib(path)
+    if "Tr" not in mats:
+        raise FormatError(f"{path}: no 'Tr' entry (T_cam0_velo); keys are {sorted(mats)}")
+    T_cam0_velo = mats["Tr"]
+    if not is_se3(T_cam0_velo, atol=1e-5):
+        raise FormatError(f"{path}: 'Tr' is not a proper rigid transform (R^T R = I, det R = 1)")
+    return T_cam0_velo
+
+
+def lidar_poses_from_cam0(traj: Trajectory, T_cam0_velo: np.ndarray) -> Trajectory:
+    """KITTI ground truth (cam0 poses relative to the first cam0 pose) as T_world_lidar, world = first lidar frame.
+
+    T_world_lidar = T_cam0_velo^-1 @ T_cam0start_cam0 @ T_cam0_velo; stamps are kept.
+    """
+    return Trajectory(traj.stamps, se3_inverse(T_cam0_velo) @ traj.poses @ T_cam0_velo)
+
+
 def read_kitti_bin(path, elevations_deg=KITTI_HDL64.elevations_deg, allow_nonfinite: bool = False) -> np.ndarray:
     """Scan from a KITTI ``.bin`` (float32 x, y, z, reflectance); ring from elevation, time 0."""
     path = Path(path)
@@ -165,11 +178,7 @@ class KittiSequence:
             gt = read_kitti_poses(poses, self.stamps)
             calib = Path(calib) if calib is not None else self.folder / "calib.txt"
             if calib.is_file():
-                mats = read_kitti_calib(calib)
-                if "Tr" not in mats:
-                    raise FormatError(f"{calib}: no 'Tr' entry (T_cam0_velo); keys are {sorted(mats)}")
-                T_cam_velo = mats["Tr"]
-                gt = Trajectory(gt.stamps, se3_inverse(T_cam_velo) @ gt.poses @ T_cam_velo)
+                gt = lidar_poses_from_cam0(gt, read_kitti_tr(calib))
             self.ground_truth = gt
         elif poses != self.folder / "poses.txt":
             raise SequenceError(f"{poses}: no such KITTI poses file")

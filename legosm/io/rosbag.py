@@ -1,4 +1,5 @@
-"""ROS 1 / ROS 2 bags with ``sensor_msgs/PointCloud2`` scans (via the pure-Python ``rosbags``).
+"""ROS 1 / ROS 2 bags with ``sensor_msgs/PointCloud2`` or raw ``velodyne_msgs/VelodyneScan``
+scans (via the pure-Python ``rosbags``).
 
 Writing uses the Velodyne driver's point layout (``velodyne_pointcloud`` PointXYZIRT):
 x 0, y 4, z 8, intensity 12 (FLOAT32), ring 16 (UINT16), time 18 (FLOAT32, s since the
@@ -12,6 +13,13 @@ Reading decodes PointCloud2 by field *names and offsets*, so clouds from other d
 work: fields ``x y z`` are required; ``intensity``, ``ring`` and ``time`` (seconds) or
 ``t`` (nanoseconds, Ouster) are used when present. Non-finite and all-zero points
 (no-returns of organised clouds) are dropped. Intensities are passed through unscaled.
+
+A ``velodyne_msgs/VelodyneScan`` topic (raw packets, ROS 1 or ROS 2) is decoded message by
+message with velodyne-decoder (:mod:`legosm.io.velodyne_packets`): the scan stamp is the
+``header.stamp`` and ``time`` counts from it (drivers that stamp a scan with its *last*
+packet, such as older ROS 1 ``velodyne_driver``, thus give times in about [-0.1, 0] s).
+velodyne_msgs is not in rosbags' typestores, so its two types are registered from their
+``.msg`` definitions whenever a bag is opened.
 """
 from __future__ import annotations
 
@@ -23,6 +31,8 @@ import yaml
 from legosm.errors import ConfigError, FormatError, SequenceError, TrajectoryError
 from legosm.io.atomic import atomic_path
 from legosm.io.source import _poses_at, ring_from_elevation
+from legosm.io.velodyne_packets import (VELODYNE_SCAN, new_scan_decoder, register_velodyne_types,
+                                        scan_from_packets, sensor_for_model)
 from legosm.sensors import SensorSpec
 from legosm.types import SCAN_DTYPE, Trajectory, matrix_from_quat_wxyz, quat_wxyz_from_matrix, validate_scan
 
@@ -250,7 +260,9 @@ def _open_reader(path: Path):
         raise FormatError(f"{path}: not a ROS bag (ROS 1 bags end in '.bag'; ROS 2 bags are folders)")
     if path.is_dir() and not (path / "metadata.yaml").is_file():
         raise FormatError(f"{path}: not a ROS 2 bag folder (no metadata.yaml)")
-    reader = AnyReader([path], default_typestore=get_typestore(Stores.LATEST))
+    typestore = get_typestore(Stores.ROS1_NOETIC if path.suffix == ".bag" else Stores.LATEST)
+    register_velodyne_types(typestore)  # used by bags without embedded message definitions
+    reader = AnyReader([path], default_typestore=typestore)
     try:
         reader.open()
     except (AnyReaderError, OSError, ValueError, KeyError) as e:
@@ -270,14 +282,16 @@ def bag_topics(path) -> dict[str, tuple[str, int]]:
 class RosbagSource:
     """A ROS 1 ``.bag`` or ROS 2 bag folder as a :class:`~legosm.io.source.ScanSource`.
 
-    Scans come from the PointCloud2 messages on ``points_topic`` in bag order; stamps
-    are their ``header.stamp`` (s). ``ground_truth`` is read from Odometry messages on
-    ``odom_topic`` (their pose taken as T_world_lidar); with ``odom_topic=None`` a bag
-    written by :func:`write_rosbag` supplies its own ground-truth topic, other bags none.
-    ``sensor`` overrides the geometry stored by :func:`write_rosbag` and gives rings to
-    clouds without a ``ring`` field. The bag stays open: call :meth:`close` or use
-    ``with``. Iterating reads the bag once; ``source[i]`` seeks by log time (on ROS 1
-    bags this walks the index, so prefer iteration for whole passes).
+    Scans come from the PointCloud2 or VelodyneScan (raw packets) messages on
+    ``points_topic`` in bag order; stamps are their ``header.stamp`` (s). ``ground_truth``
+    is read from Odometry messages on ``odom_topic`` (their pose taken as T_world_lidar);
+    with ``odom_topic=None`` a bag written by :func:`write_rosbag` supplies its own
+    ground-truth topic, other bags none. ``sensor`` overrides the geometry stored by
+    :func:`write_rosbag` and gives rings to clouds without a ``ring`` field; for packets it
+    defaults to the preset of the model the decoder detects (VLP-16, HDL-32E), else None.
+    The bag stays open: call :meth:`close` or use ``with``. Iterating reads the bag once;
+    ``source[i]`` seeks by log time (on ROS 1 bags this walks the index, so prefer
+    iteration for whole passes).
     """
 
     def __init__(self, path, points_topic: str = "/velodyne_points", odom_topic: str | None = None,
@@ -295,13 +309,14 @@ class RosbagSource:
         listing = ", ".join(f"{t} ({i.msgtype}, {i.msgcount} msgs)" for t, i in sorted(self._reader.topics.items()))
         return SequenceError(f"{self.path}: no {what} topic {topic!r}; topics in the bag: {listing or 'none'}")
 
-    def _connections(self, topic: str, msgtype: str, what: str):
+    def _connections(self, topic: str, msgtypes: tuple[str, ...], what: str):
         conns = [c for c in self._reader.connections if c.topic == topic]
         if not conns:
             raise self._topic_error(topic, what)
-        bad = {c.msgtype for c in conns} - {msgtype}
-        if bad:
-            raise FormatError(f"{self.path}: topic {topic!r} has type {sorted(bad)[0]}, expected {msgtype}")
+        types = sorted({c.msgtype for c in conns})
+        if len(types) > 1 or types[0] not in msgtypes:
+            raise FormatError(f"{self.path}: topic {topic!r} has type {' and '.join(types)}, "
+                              f"expected {' or '.join(msgtypes)}")
         return conns
 
     def _init(self, points_topic, odom_topic, sensor) -> None:
@@ -321,10 +336,11 @@ class RosbagSource:
                 sensor = SensorSpec.model_validate(info["sensor"])
             except ValueError as e:
                 raise FormatError(f"{self.path}: topic {INFO_TOPIC}: invalid sensor: {e}") from None
-        self.sensor: SensorSpec | None = sensor
         self.source: dict = info.get("source") or {}
 
-        self._conns = self._connections(points_topic, _PC2, "points")
+        self._conns = self._connections(points_topic, (_PC2, VELODYNE_SCAN), "points")
+        self._msgtype = self._conns[0].msgtype
+        self._decoder = new_scan_decoder() if self._msgtype == VELODYNE_SCAN else None
         index, stamps = [], []
         last_ns, k = None, 0
         for _, log_ns, raw in r.messages(self._conns):
@@ -338,6 +354,10 @@ class RosbagSource:
             i = int(np.argmax(np.diff(self.stamps) <= 0)) + 1
             raise SequenceError(f"{self.path}: topic {points_topic!r}: header stamp of message {i} "
                                 f"({self.stamps[i]:.9f}) is not after message {i - 1} ({self.stamps[i - 1]:.9f})")
+        if sensor is None and self._decoder is not None and len(self):
+            self[0]  # the decoder detects the model from the packets
+            sensor = sensor_for_model(self._decoder.model_id)
+        self.sensor: SensorSpec | None = sensor
 
         if odom_topic is None and info.get("odom_topic") in r.topics:
             odom_topic = info["odom_topic"]
@@ -345,7 +365,7 @@ class RosbagSource:
         self.ground_truth: Trajectory | None = None
         if odom_topic is not None:
             t_odom, poses = [], []
-            for c, _, raw in r.messages(self._connections(odom_topic, _ODOM, "odometry")):
+            for c, _, raw in r.messages(self._connections(odom_topic, (_ODOM,), "odometry")):
                 m = r.deserialize(raw, c.msgtype)
                 p, q = m.pose.pose.position, m.pose.pose.orientation
                 T = np.eye(4)
@@ -362,9 +382,12 @@ class RosbagSource:
         return len(self._index)
 
     def _decode(self, raw: bytes, i: int) -> np.ndarray:
-        msg = self._reader.deserialize(raw, _PC2)
-        return decode_pointcloud2(msg, None if self.sensor is None else self.sensor.elevations_deg,
-                                  name=f"{self.path}: {self.points_topic} message {i}")
+        name = f"{self.path}: {self.points_topic} message {i}"
+        msg = self._reader.deserialize(raw, self._msgtype)
+        if self._decoder is not None:
+            packets = ((_stamp_s(p.stamp), p.data) for p in msg.packets)
+            return scan_from_packets(self._decoder, packets, self.stamps[i], name=name)[0]
+        return decode_pointcloud2(msg, None if self.sensor is None else self.sensor.elevations_deg, name=name)
 
     def __getitem__(self, i: int) -> np.ndarray:
         """Scan ``i`` (lidar frame)."""

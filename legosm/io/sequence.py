@@ -383,7 +383,7 @@ def write_sequence(source, path, *, sensor: SensorSpec | None = None, overwrite:
         raise SequenceError(f"{path}: source has {len(source)} scans but {len(source.stamps)} stamps")
     if sensor is None:
         raise SequenceError(f"{path}: the source does not know its LiDAR; pass a sensor "
-                            f"(CLI: --sensor vlp16|hdl32e|os1-64)")
+                            f"(CLI: --sensor PRESET or auto)")
     stamps = np.asarray(source.stamps, dtype=np.float64)
     gt = source.ground_truth if ground_truth else None
     poses = None if gt is None else _poses_at(gt, stamps, str(path))

@@ -62,3 +62,18 @@ def cast(sensor: SensorSpec, T_world_lidar: np.ndarray, motion: np.ndarray | Non
     ring = np.broadcast_to(np.arange(R), (C, R))
     tt = np.broadcast_to(times[:, None], (C, R))
     return make_scan(xyz[keep], ring=ring[keep], time=tt[keep].astype(np.float32))
+
+
+def street(length_m: float = 120.0, seed: int = 3):
+    """(room, boxes) of a 14 m wide, 7.8 m high street of ``length_m`` along +x from x = -30 m, both sides lined
+    with random boxes (parked cars, pillars, doorways) every 9 m: a drive at car speed."""
+    rng = np.random.default_rng(seed)
+    room = (np.array([-30.0, -7.0, -1.8]), np.array([length_m, 7.0, 6.0]))
+    boxes = []
+    for x in np.arange(-20.0, length_m - 10.0, 9.0):
+        for side in (-1.0, 1.0):
+            x0, w, d, h = x + rng.uniform(0, 6), rng.uniform(0.3, 2.5), rng.uniform(0.3, 1.5), rng.uniform(0.5, 4.0)
+            y0 = side * 7.0
+            boxes.append((np.array([x0, min(y0, y0 - side * d), -1.8]),
+                          np.array([x0 + w, max(y0, y0 - side * d), -1.8 + h])))
+    return room, boxes

@@ -113,7 +113,8 @@ MOVING = {**TINY, "duration_s": 4.0,
           "robot": {"start": {"x": -1.5, "y": 0.0, "yaw_deg": 0.0}, "route": [[-1.5, 0.0], [1.5, 0.0]],
                     "speed_mps": 0.8}}
 # A deliberately worse SLAM: one solver iteration per stage, the last keyframe as the only map.
-WORSE = ["odometry.max_iterations=1", "mapping.max_iterations=1", "mapping.local_map=recent", "mapping.local_map_keyframes=1"]
+WORSE = ["odometry.max_iterations=1", "mapping.max_iterations=1", "mapping.local_map=recent", "mapping.local_map_keyframes=1",
+         "deskew.enabled=false"]
 
 
 def test_regress_baseline_fails_a_worse_config_naming_the_metric(tmp_path, capsys):

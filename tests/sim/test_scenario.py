@@ -239,7 +239,7 @@ def test_out_of_range_value(tmp_path):
 
 def test_bad_choice(tmp_path):
     p = write(tmp_path, "world: alpha\nlidar:\n  model: vlp32\nduration_s: 5\n")
-    assert_error(error_of(p), p, 3, "lidar.model", "'vlp32' is not a valid choice; valid: vlp16, hdl32e, os1-64")
+    assert_error(error_of(p), p, 3, "lidar.model", "'vlp32' is not a valid choice; valid: vlp16, vlp32c, hdl32e, hdl64e, os1-64, os1-32, os1-128, pandar-xt32")
 
 
 def test_missing_required_key_names_parent_line(tmp_path):

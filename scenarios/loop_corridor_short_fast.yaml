@@ -1,0 +1,23 @@
+# Speed sweep (issue 18): the route of loop_corridor_short driven at 1.5 m/s, same goals, default config.
+description: Loop corridor, the short route at 1.5 m/s (the crawler's top speed)
+world: loop_corridor
+seed: 0
+duration_s: 33.0
+robot:
+  start: {x: 0.0, y: -11.35, yaw_deg: 0.0}
+  route: [[0.0, -11.35], [18.85, -11.35], [18.85, 8.0]]
+  speed_mps: 1.5
+  lidar_height_m: 0.35
+lidar:
+  model: vlp16
+slam:
+  loop_method: both
+
+# Goals (issue 17): the accuracy a user of the map needs, written by hand, never fitted to a measured run
+# (every bound binds the worst seed). Regressions against the last measured state are a separate check:
+# `legosm-bench regress --baseline OLD/summary.json`. Map-accuracy goals (grid IoU / recall) follow with
+# issue 22; until then a baseline guards them.
+expect:
+  ate_rmse_pct: {max: 0.3}      # 3 mm per metre travelled: a fitting placed within ~10 cm anywhere on the route
+  length_error_pct: {max: 0.5}  # the paper's Table 1 criterion: surveyed route length within 0.5 %
+  loops_false: {max: 0}         # one false loop bends the whole map
