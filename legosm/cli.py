@@ -39,11 +39,9 @@ def _source_kind(path: Path) -> str:
     from legosm.io.rosbag import is_rosbag
     from legosm.io.sequence import is_sequence
 
-    from legosm.io.velodyne_packets import is_pcap
-
     if is_sequence(path):
         return "sequence"
-    if is_pcap(path):
+    if path.is_file() and path.suffix.lower() == ".pcap":  # legosm.io.velodyne_packets.is_pcap, without its import
         return "pcap"
     if is_rosbag(path):
         return "rosbag1" if path.is_file() else "rosbag2"

@@ -211,6 +211,8 @@ class MappingConfig(_Strict):
     surf_leaf_m: float = Field(default=0.2, gt=0)
     """LeGO-LOAM: 0.4 m. In a 2 m corridor 0.4 m voxel centroids at floor-wall junctions tilt the
     fitted floor planes (10 % of floor matches off by > 15 deg), a 2 cm z / 0.2 deg bias per scan."""
+    max_scan_surfs: int | None = Field(default=3000, ge=100)
+    """Scan-to-map matches at most about this many surf points per scan (a coarser leaf when more; None: all)."""
     knn: int = Field(default=8, ge=3)
     """Map neighbours per edge line / plane fit. LeGO-LOAM: 5. Five noisy voxel centroids give a plane whose
     offset jitters: the z of the mapped pose jittered 6 mm per scan (simple_loop_short seed 2) and added

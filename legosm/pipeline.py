@@ -2,8 +2,10 @@
 
 Per scan: validate -> range image -> ground -> segmentation -> features -> deskew ->
 two-step odometry -> (every ``mapping.interval_s``) scan-to-map refinement, keyframes,
-iSAM2 and loop closure. Poses are ``T_world_lidar`` (4x4, metres); the world frame is the
-lidar frame of the first scan. Scans are processed deterministically in call order.
+iSAM2 and loop closure. Poses are ``T_world_lidar`` (4x4, metres). The outputs' world frame
+(``trajectory()``, ``odometry()``, ``map_keyframes()``) is the lidar frame of the first scan at its stamp
+(or ``initial_pose``); internally (``Estimate`` poses, keyframes, loops) it is that scan's frame at the deskew
+reference time, ``T_out`` apart. Scans are processed deterministically in call order.
 """
 from __future__ import annotations
 
@@ -71,7 +73,8 @@ class LegoSM:
 
     ``initial_pose`` (4x4 T_world_lidar of the first scan, default identity) anchors the outputs
     (``trajectory()``, ``odometry()``, ``map_keyframes()``) in the world frame, e.g. a mine's survey
-    frame; internally (keyframes, ``Estimate`` poses, loops) the frame is the first scan's lidar frame.
+    frame; internally (keyframes, ``Estimate`` poses, loops) the frame is the first scan's lidar frame at the
+    deskew reference time (``T_out`` maps it to the outputs' frame).
 
     ``trajectory()`` gives the final per-scan poses after all loop corrections (each scan is
     attached to the latest keyframe at its time and moves with it); ``odometry()`` the
@@ -250,6 +253,15 @@ class LegoSM:
         est.T_world_lidar = T_ref @ self._T_ref_stamp
         return self._finish(est, tm, t_all)
 
+    def _thinned(self, surf: np.ndarray) -> np.ndarray:
+        """The scan's surf cloud for matching, at most about ``mapping.max_scan_surfs`` points: a coarser voxel leaf
+        (surfaces: count ~ 1 / leaf^2) in large spaces, where 0.2 m leaves 8000 points of a VLP-16 sweep in a 14 m
+        street (a 2 m corridor: 1800). The keyframe keeps the full cloud for the map."""
+        cap = self.config.mapping.max_scan_surfs
+        if cap is None or len(surf) <= cap:
+            return surf
+        return voxel_downsample(surf, self.config.mapping.surf_leaf_m * float(np.sqrt(len(surf) / cap)))
+
     def _fix_first_stamp(self) -> None:
         """Once the first motion is known (scan 1): give scan 0 its pose at its stamp and make that the output
         origin. The internal world frame is scan 0's lidar frame at the deskew reference time (mid-sweep), but
@@ -350,7 +362,8 @@ class LegoSM:
             cm, sm, changed = self._local_map.build(self.keyframes, guess[:3, 3])
             if changed:
                 self._matcher.set_map(cm, sm)
-            res = self._matcher.refine(corner, surf, guess, pose_distance(self._T_odom_at_map, self._T_odom))
+            res = self._matcher.refine(corner, self._thinned(surf), guess,
+                                       pose_distance(self._T_odom_at_map, self._T_odom))
             T = res.T_world_lidar
             est.degenerate_mapping = res.degenerate
             if res.rejected:

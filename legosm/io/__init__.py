@@ -16,6 +16,7 @@ __all__ = [
     "read_tum", "write_tum",
     "RosbagSource", "write_rosbag",
     "PcapSource", "is_pcap",
+    "read_trajectory",
 ]
 
 
@@ -28,4 +29,8 @@ def __getattr__(name):  # lazy: rosbags / velodyne_decoder are imported only whe
         from legosm.io import velodyne_packets
 
         return getattr(velodyne_packets, name)
+    if name == "read_trajectory":
+        from legosm.io.trajectory_file import read_trajectory
+
+        return read_trajectory
     raise AttributeError(f"module 'legosm.io' has no attribute {name!r}")

@@ -83,8 +83,9 @@ def test_loop_corridor_passes_its_goals(loop):
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("bench_loop_corridor_return_short")
-@pytest.mark.xfail(strict=True, reason="goal not met (issue 17): path length +1.1..+1.6 % at seeds 0-4 against the "
-                                       "0.5 % goal; the per-scan trajectory jitters in the turns (ATE is 0.035 %)")
+@pytest.mark.xfail(strict=True, reason="goal not met (issue 17): path length +0.93..+1.30 % at seeds 0-4 against the "
+                                       "0.5 % goal; 0.39 m of seed 3's +0.58 m comes from 41 near-stationary scans of "
+                                       "the in-place U-turn, where the pose jitters ~1 cm per scan (ATE is 0.036 %)")
 def test_loop_corridor_path_length_goal(loop):
     check = next(c for c in loop.checks if c.metric == "length_error_pct")
     assert check.passed, check.line()

@@ -281,3 +281,15 @@ def test_corrupt_pcaps_raise_one_line_naming_the_file(tmp_path, pcap, messages):
         PcapSource(unknown)
     with pytest.raises(SequenceError, match=r"missing\.pcap: no such pcap file"):
         PcapSource(tmp_path / "missing.pcap")
+
+
+def test_cli_reads_pcap_and_packet_bags(pcap, tmp_path, capsys):
+    """`legosm info` / `legosm slam` take a .pcap and a VelodyneScan topic like any other source."""
+    from legosm.cli import main
+
+    assert main(["info", str(pcap)]) == 0
+    out = capsys.readouterr().out
+    assert "kind:" in out and "pcap" in out and "vlp16" in out
+    assert main(["slam", str(BAG), "--topic", "/velodyne_packets", "--out", str(tmp_path / "s"), "--no-maps",
+                 "--quiet"]) == 0
+    assert len((tmp_path / "s" / "trajectory.tum").read_text().splitlines()) == 1 + 4
