@@ -25,6 +25,7 @@ scan (binary PCD). How that reference relates to our 4th scan, as measured here:
 """
 from __future__ import annotations
 
+import os
 import re
 import struct
 from pathlib import Path
@@ -41,7 +42,18 @@ from legosm.io.rosbag import RosbagSource, bag_topics
 from legosm.io.source import ScanSource
 from legosm.io.velodyne_packets import VELODYNE_SCAN, PcapSource, is_pcap, register_velodyne_types
 
-DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "real" / "nebula_vlp16_packets"
+def _real_data() -> Path:
+    """The recording's folder: $LEGOSM_REAL_DATA, else shared/data/real beside the checkout, else /work/shared (the
+    recordings are not committed: the repo stays small)."""
+    roots = [Path(os.environ["LEGOSM_REAL_DATA"])] if os.environ.get("LEGOSM_REAL_DATA") else []
+    roots += [Path(__file__).resolve().parents[3].parent / "shared" / "data" / "real", Path("/work/shared/data/real")]
+    for root in roots:
+        if (root / "nebula_vlp16_packets").is_dir():
+            return root / "nebula_vlp16_packets"
+    return roots[0] / "nebula_vlp16_packets"
+
+
+DATA = _real_data()
 BAG = DATA / "rosbag2"
 REF_PCD = DATA / "nebula_reference_1673400472138016708.pcd"
 TOPIC = "/velodyne_packets"
