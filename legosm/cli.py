@@ -57,7 +57,7 @@ def _open_source(path: Path, args, nonfinite: str = "error"):
     """(kind, ScanSource) for any supported input; ``nonfinite="keep"`` lets NaN/inf points through.
 
     ``--sensor auto`` infers the geometry from the first scans (:func:`legosm.sensors.infer_sensor`), says what
-    it chose on stderr and reopens the source with it; ``args.sensor_spec`` holds the spec used (None: the
+    it chose on stderr and gives it to the source; ``args.sensor_spec`` holds the spec used (None: the
     source's own)."""
     kind = _source_kind(path)
     auto = (getattr(args, "sensor", None) or "").lower() == "auto"
@@ -79,8 +79,7 @@ def _open_source(path: Path, args, nonfinite: str = "error"):
                 s["ring"] = 0
         sensor, why = infer_sensor(scans, src.stamps[:n] if n > 1 else None)
         print(f"legosm: --sensor auto: {why}", file=sys.stderr)
-        _close(src)
-        src = _open_kind(kind, path, args, sensor, nonfinite)
+        src.sensor = sensor  # every reader looks its sensor up per scan: no second pass over the file
     args.sensor_spec = sensor
     return kind, src
 

@@ -160,8 +160,9 @@ def infer_sensor(scans, stamps=None) -> tuple[SensorSpec, str]:
 
     Rings: the ``ring`` field when it holds more than one value (elevation per ring = the median of its points),
     else the peaks of the elevation histogram of points beyond 3 m (closer, the beams' vertical offsets blur the
-    elevations), with the closer points' peaks below those (steep beams that hit the floor nearby). Columns: the median azimuth step along a ring. Rate: from ``stamps`` (s), else 10 Hz. Spin: from
-    the ``time`` field when it varies, else clockwise (Velodyne, Hesai). The result is the preset with the same
+    elevations), with the closer points' peaks below those (steep beams that hit the floor nearby). Columns: the
+    median azimuth step along a ring. Rate: from ``stamps`` (s), else 10 Hz. Spin: from the ``time`` field when it
+    varies, else clockwise (Velodyne, Hesai). The result is the preset with the same
     ring count whose elevations lie within 0.3 deg (RMS), else a custom spec. Returns (spec, what was chosen).
     """
     xyz, ring, tim = [], [], []
@@ -181,12 +182,13 @@ def infer_sensor(scans, stamps=None) -> tuple[SensorSpec, str]:
     elev = np.degrees(np.arctan2(xyz[:, 2], np.hypot(xyz[:, 0], xyz[:, 1])))
     az = np.arctan2(xyz[:, 1], xyz[:, 0])
     far = rng > 3.0
-    if np.unique(ring).size > 1:
+    has_ring = np.unique(ring).size > 1
+    if has_ring:
         n = int(ring.max()) + 1
         el = np.full(n, np.nan)
         for r in np.unique(ring):
-            m = (ring == r) & far if np.count_nonzero((ring == r) & far) >= 10 else ring == r
-            el[r] = np.median(elev[m])
+            m = ring == r
+            el[r] = np.median(elev[m & far] if np.count_nonzero(m & far) >= 10 else elev[m])
         idx = np.arange(n)
         good = np.isfinite(el)
         el = np.interp(idx, idx[good], el[good])  # rings that saw nothing: interpolated
@@ -200,9 +202,11 @@ def infer_sensor(scans, stamps=None) -> tuple[SensorSpec, str]:
         n = len(el)
         how = f"{n} rings from the elevation histogram"
     # Columns: median azimuth step between neighbouring returns of the best-filled ring.
-    ring_of = ring if np.unique(ring).size > 1 else np.searchsorted(0.5 * (el[1:] + el[:-1]), elev)
-    counts = np.bincount(ring_of, minlength=n)
-    a = np.sort(az[ring_of == int(np.argmax(counts))])
+    from legosm.io.source import ring_from_elevation  # legosm.io imports this module
+
+    ring_of = ring if has_ring else ring_from_elevation(xyz[:, 0], xyz[:, 1], xyz[:, 2], el)
+    best = ring_of == int(np.argmax(np.bincount(ring_of, minlength=n)))
+    a = np.sort(az[best])
     steps = np.diff(a)
     steps = steps[steps > 1e-5]
     columns = int(round(2 * np.pi / np.median(steps))) if len(steps) else 1800
@@ -213,9 +217,8 @@ def infer_sensor(scans, stamps=None) -> tuple[SensorSpec, str]:
     rotation = "cw"
     if np.ptp(tim) > 0:
         # Unwrapped azimuth against time along the best ring: the slope sign gives the spin.
-        m = ring_of == int(np.argmax(counts))
-        o = np.argsort(tim[m])
-        slope = np.median(np.diff(np.unwrap(az[m][o])))
+        o = np.argsort(tim[best])
+        slope = np.median(np.diff(np.unwrap(az[best][o])))
         rotation = "cw" if slope < 0 else "ccw"
     for name, p in SENSOR_PRESETS.items():
         if p.rings == n and np.sqrt(np.mean((np.asarray(p.elevations_deg) - el) ** 2)) < 0.3:

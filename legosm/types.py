@@ -15,6 +15,7 @@ from legosm.errors import ScanError, TrajectoryError
 
 __all__ = [
     "SCAN_DTYPE",
+    "first_unordered",
     "make_scan",
     "validate_scan",
     "scan_xyz",
@@ -181,6 +182,13 @@ def interpolate_poses(stamps: np.ndarray, poses: np.ndarray, t_query: np.ndarray
 
 # ------------------------------------------------------------------ Trajectory
 
+def first_unordered(stamps) -> int | None:
+    """Index of the first stamp that is not after its predecessor (stamps must increase strictly), or None."""
+    d = np.diff(np.asarray(stamps, dtype=np.float64).reshape(-1))
+    bad = np.flatnonzero(~(d > 0))
+    return int(bad[0]) + 1 if len(bad) else None
+
+
 @dataclass(frozen=True)
 class Trajectory:
     """Timestamped poses: ``stamps`` (N,) float64 seconds, ``poses`` (N, 4, 4) T_world_frame.
@@ -201,10 +209,10 @@ class Trajectory:
             raise TrajectoryError(f"{len(stamps)} stamps but {len(poses)} poses")
         if not np.all(np.isfinite(stamps)):
             raise TrajectoryError("stamps contain NaN/inf")
-        if len(stamps) > 1 and not np.all(np.diff(stamps) > 0):
-            i = int(np.argmax(np.diff(stamps) <= 0))
-            raise TrajectoryError(f"stamps must be strictly increasing: stamp[{i + 1}]={stamps[i + 1]!r} "
-                                  f"<= stamp[{i}]={stamps[i]!r}")
+        j = first_unordered(stamps)
+        if j is not None:
+            raise TrajectoryError(f"stamps must be strictly increasing: stamp[{j}]={stamps[j]!r} "
+                                  f"<= stamp[{j - 1}]={stamps[j - 1]!r}")
         if len(poses) and not is_se3(poses, atol=1e-5):
             raise TrajectoryError("poses are not all proper SE(3) transforms (R^T R = I, det R = 1)")
         object.__setattr__(self, "stamps", stamps)

@@ -125,7 +125,6 @@ class ScanToScanOdometry:
         self._surf = None
         self._wall = None
         self._edge_ok = True
-        self._predicted = True
 
     def set_reference(self, less_sharp_xyz, less_sharp_ring, less_flat_xyz, less_flat_ring,
                       less_flat_ground=None) -> None:
@@ -231,7 +230,8 @@ class ScanToScanOdometry:
 
     # ------------------------------------------------------------------ solve
 
-    def _step(self, T: np.ndarray, p: np.ndarray, kind: str, params: np.ndarray, walls: np.ndarray | None = None):
+    def _step(self, T: np.ndarray, p: np.ndarray, kind: str, params: np.ndarray, walls: np.ndarray | None = None,
+              prior_weight: float = 0.0):
         cfg = self.cfg
         P = None
         min_eig, degenerate, n_corr, it = np.nan, False, 0, 0
@@ -283,7 +283,7 @@ class ScanToScanOdometry:
                 P, eig, degen = degeneracy_projection(J.T @ J, cfg.degeneracy_eigen)
                 min_eig = eig if np.isnan(min_eig) else min(min_eig, eig)
                 degenerate |= degen
-            delta = solve_projected(J, r, P, cfg.prior_weight if self._predicted else 0.0, offset)
+            delta = solve_projected(J, r, P, prior_weight, offset)
             if not np.all(np.isfinite(delta)):
                 delta = np.zeros(3)
             offset += delta
@@ -304,7 +304,7 @@ class ScanToScanOdometry:
         if not self.has_reference:
             return OdometryResult(T, ok=False)
         c = self.cfg
-        self._predicted = gate  # an unpredicted guess is no prior either
+        prior = c.prior_weight if gate else 0.0  # an unpredicted guess is no prior either
         flat = np.asarray(flat_xyz, dtype=np.float64).reshape(-1, 3)
         sharp = np.asarray(sharp_xyz, dtype=np.float64).reshape(-1, 3)
         walls = None
@@ -326,9 +326,10 @@ class ScanToScanOdometry:
         for _ in range(1 if gate else c.unpredicted_passes):
             T_pass = T
             if run1:
-                T, *e1 = self._step(T, flat, "plane", STEP1)
+                T, *e1 = self._step(T, flat, "plane", STEP1, prior_weight=prior)
             if run2:
-                T, *e2 = self._step(T, sharp if self._edge_ok else np.zeros((0, 3)), "edge", STEP2, walls)
+                T, *e2 = self._step(T, sharp if self._edge_ok else np.zeros((0, 3)), "edge", STEP2, walls,
+                                    prior_weight=prior)
             if pose_distance(T_pass, T)[0] < 10 * c.converge_trans_m:
                 break
         moved_m, turned_deg = pose_distance(T_guess, T)

@@ -34,7 +34,8 @@ from legosm.io.source import _poses_at, ring_from_elevation
 from legosm.io.velodyne_packets import (VELODYNE_SCAN, new_scan_decoder, register_velodyne_types,
                                         scan_from_packets, sensor_for_model)
 from legosm.sensors import SensorSpec
-from legosm.types import SCAN_DTYPE, Trajectory, matrix_from_quat_wxyz, quat_wxyz_from_matrix, validate_scan
+from legosm.types import (SCAN_DTYPE, Trajectory, first_unordered, matrix_from_quat_wxyz, quat_wxyz_from_matrix,
+                          validate_scan)
 
 __all__ = ["write_rosbag", "RosbagSource", "decode_pointcloud2", "is_rosbag", "bag_topics", "INFO_TOPIC"]
 
@@ -173,6 +174,20 @@ def _odometry(T, header, child_frame_id: str, pose: np.ndarray):
             twist=T["geometry_msgs/msg/Twist"](linear=V3(x=0.0, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=0.0)),
             covariance=np.zeros(36)),
     )
+
+
+def odometry_arrays(reader, connections) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(stamps (N,) s from the headers, positions (N, 3), quaternions (N, 4) wxyz as stored) of the
+    ``nav_msgs/Odometry`` messages on ``connections`` of an open rosbags reader, in bag order."""
+    stamps, xyz, q_wxyz = [], [], []
+    for c, _, raw in reader.messages(connections):
+        m = reader.deserialize(raw, c.msgtype)
+        p, q = m.pose.pose.position, m.pose.pose.orientation
+        stamps.append(_stamp_s(m.header.stamp))
+        xyz.append((p.x, p.y, p.z))
+        q_wxyz.append((q.w, q.x, q.y, q.z))
+    return (np.array(stamps, dtype=np.float64), np.array(xyz, dtype=np.float64).reshape(-1, 3),
+            np.array(q_wxyz, dtype=np.float64).reshape(-1, 4))
 
 
 def _stamp_s(stamp) -> float:
@@ -350,8 +365,8 @@ class RosbagSource:
             stamps.append(_raw_header_stamp(raw, r.is2))
         self._index = index
         self.stamps = np.array(stamps, dtype=np.float64)
-        if len(self.stamps) > 1 and not np.all(np.diff(self.stamps) > 0):
-            i = int(np.argmax(np.diff(self.stamps) <= 0)) + 1
+        i = first_unordered(self.stamps)
+        if i is not None:
             raise SequenceError(f"{self.path}: topic {points_topic!r}: header stamp of message {i} "
                                 f"({self.stamps[i]:.9f}) is not after message {i - 1} ({self.stamps[i - 1]:.9f})")
         if sensor is None and self._decoder is not None and len(self):
@@ -364,17 +379,13 @@ class RosbagSource:
         self.odom_topic = odom_topic
         self.ground_truth: Trajectory | None = None
         if odom_topic is not None:
-            t_odom, poses = [], []
-            for c, _, raw in r.messages(self._connections(odom_topic, (_ODOM,), "odometry")):
-                m = r.deserialize(raw, c.msgtype)
-                p, q = m.pose.pose.position, m.pose.pose.orientation
-                T = np.eye(4)
-                T[:3, :3] = matrix_from_quat_wxyz(np.array([q.w, q.x, q.y, q.z]))
-                T[:3, 3] = (p.x, p.y, p.z)
-                t_odom.append(_stamp_s(m.header.stamp))
-                poses.append(T)
+            t_odom, xyz, q_wxyz = odometry_arrays(r, self._connections(odom_topic, (_ODOM,), "odometry"))
+            poses = np.tile(np.eye(4), (len(t_odom), 1, 1))
+            if len(t_odom):
+                poses[:, :3, :3] = matrix_from_quat_wxyz(q_wxyz)
+                poses[:, :3, 3] = xyz
             try:
-                self.ground_truth = Trajectory(np.array(t_odom), np.array(poses).reshape(-1, 4, 4))
+                self.ground_truth = Trajectory(t_odom, poses)
             except TrajectoryError as e:
                 raise TrajectoryError(f"{self.path}: topic {odom_topic!r}: {e}") from None
 

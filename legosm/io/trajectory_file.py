@@ -188,7 +188,7 @@ def _read_kitti_folder(folder: Path, times: Path | None) -> TrajectoryFile:
 
 
 def _read_bag(path: Path, bag: Path, topic: str | None) -> TrajectoryFile:
-    from legosm.io.rosbag import _ODOM, _open_reader, _stamp_s
+    from legosm.io.rosbag import _ODOM, _open_reader, odometry_arrays
 
     reader = _open_reader(bag)
     try:
@@ -207,18 +207,11 @@ def _read_bag(path: Path, bag: Path, topic: str | None) -> TrajectoryFile:
         elif topics[topic].msgtype != _ODOM:
             raise FormatError(f"{bag}: topic {topic!r} has type {topics[topic].msgtype}, expected {_ODOM}; "
                               f"{_ODOM} topics in the bag: {listing}")
-        stamps, xyz, q_wxyz = [], [], []
-        for c, _, raw in reader.messages([c for c in reader.connections if c.topic == topic]):
-            m = reader.deserialize(raw, c.msgtype)
-            p, q = m.pose.pose.position, m.pose.pose.orientation
-            stamps.append(_stamp_s(m.header.stamp))
-            xyz.append((p.x, p.y, p.z))
-            q_wxyz.append((q.w, q.x, q.y, q.z))
+        stamps, xyz, q_wxyz = odometry_arrays(reader, [c for c in reader.connections if c.topic == topic])
     finally:
         reader.close()
-    if not stamps:
+    if not len(stamps):
         raise SequenceError(f"{bag}: topic {topic!r} has no messages")
-    q_wxyz = np.array(q_wxyz, dtype=np.float64)
     norms = np.linalg.norm(q_wxyz, axis=1)
     bad = ~(np.abs(norms - 1.0) <= _QUAT_NORM_TOL)
     if bad.any():
@@ -229,7 +222,7 @@ def _read_bag(path: Path, bag: Path, topic: str | None) -> TrajectoryFile:
     poses[:, :3, :3] = matrix_from_quat_wxyz(q_wxyz / norms[:, None])
     poses[:, :3, 3] = xyz
     try:
-        traj = Trajectory(np.array(stamps), poses)
+        traj = Trajectory(stamps, poses)
     except TrajectoryError as e:
         raise TrajectoryError(f"{bag}: topic {topic!r} (header stamps): {e}") from None
     kind = TrajectoryKind.ROSBAG1 if bag.is_file() else TrajectoryKind.ROSBAG2

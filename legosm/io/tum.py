@@ -13,7 +13,7 @@ import numpy as np
 
 from legosm.errors import FormatError, TrajectoryError
 from legosm.io.atomic import atomic_write_text
-from legosm.types import Trajectory, quat_wxyz_from_matrix
+from legosm.types import Trajectory, first_unordered, quat_wxyz_from_matrix
 
 __all__ = ["read_tum", "write_tum", "format_tum", "parse_tum"]
 
@@ -44,12 +44,10 @@ def _rows_from_text(text: str, name: str, n_values: int, layout: str) -> tuple[n
 
 
 def _check_stamps(stamps: np.ndarray, lines: np.ndarray, name: str) -> None:
-    if len(stamps) > 1:
-        d = np.diff(stamps)
-        if not np.all(d > 0):
-            i = int(np.argmax(d <= 0)) + 1
-            raise TrajectoryError(f"{name}:{lines[i]}: timestamp {stamps[i]!r} is not after the previous "
-                                  f"one {stamps[i - 1]!r} (line {lines[i - 1]}); stamps must increase strictly")
+    i = first_unordered(stamps)
+    if i is not None:
+        raise TrajectoryError(f"{name}:{lines[i]}: timestamp {stamps[i]!r} is not after the previous "
+                              f"one {stamps[i - 1]!r} (line {lines[i - 1]}); stamps must increase strictly")
 
 
 def parse_tum(text: str, name: str = "<tum>") -> Trajectory:
