@@ -55,6 +55,14 @@ class GroundConfig(_Strict):
     sensor preset's value (vlp16 7, hdl32e 20, os1-64 15), else the count of beams below 0 deg - 1."""
     mount_angle_deg: float = 0.0
     tolerance_deg: float = Field(default=10.0, gt=0, le=45)
+    upper_check: bool = False
+    """The upper pixel of a passing pair, when the pair above it is steep, is ground only if its own pair
+    rises at most ``upper_max_rise_m`` (else it is a wall's foot: 15 cm up, 1 m on, passes the 10 deg test
+    from 7 m away). False (default): LeGO-LOAM's rule, both pixels of every passing pair. Measured (issue 18):
+    the wall feet tilt the first steps of a 10 m/s rig by up to 1 deg of roll each, yet the mapped path's tilt
+    and ATE did not improve with the check (0.3 deg better or worse per seed), and with it dropping every floor
+    pixel under a wall (rise 0) the crawler's ATE grew 0.034 -> 0.040 % (narrow corridor mean of 5 seeds)."""
+    upper_max_rise_m: float = Field(default=0.05, gt=0)
 
 
 class SegmentationConfig(_Strict):
@@ -169,6 +177,13 @@ class OdometryConfig(_Strict):
     max_step_deg: float = Field(default=5.0, gt=0)
     unpredicted_passes: int = Field(default=8, ge=1)
     """The first registration (no velocity known) is solved up to this many times, each from the last result."""
+    start_offsets_m: tuple[tuple[float, float], ...] = ((1.0, 0.0), (2.0, 0.0), (3.0, 0.0), (-1.0, 0.0),
+                                                       (0.0, 1.0), (0.0, -1.0))
+    """The first registration is also solved from the guess moved by each of these (x, y) offsets, metres in
+    the sensor frame (a sweep at up to 30 m/s on a 10 Hz sensor, reversing, sideways), and the result with the
+    most inliers (``start_inlier_m``) is kept. () solves from the guess only: a zero guess found 0.04 m for a
+    1.0 m step along the loop corridor at 10 m/s (seed 3)."""
+    start_inlier_m: float = Field(default=0.05, gt=0)
     max_step_fraction: float = Field(default=0.5, ge=0)
     """Step gate: a result further than ``max_step_m + max_step_fraction * |guess|`` (and the same in degrees)
     from the constant-velocity guess is rejected and the guess kept (counted in ``rejected_odometry``, logged).

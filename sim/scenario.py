@@ -111,20 +111,38 @@ class Pose2D(_Strict):
 
 
 class RobotConfig(_Strict):
-    """The crawler robot: start pose, route and the route controller's settings.
+    """The sensor carrier: the crawler robot (physics) or a moving-sensor rig (kinematic).
 
     ``route`` is either waypoints ``[[x, y], ...]`` (m, world frame) or the name of one of
     the world's own routes (e.g. ``there_and_back``), which then follows the world's seed (a
     seed that moves an obstacle moves the route around it). ``start`` defaults to the
     world's start pose.
+
+    ``kind: crawler`` drives the tracked robot with the route controller (at most 1.5 m/s).
+    ``kind: rig`` carries the same LiDAR mount along the route at vehicle speed (up to 40
+    m/s; ``sim.rig``): corners rounded to ``corner_radius_m``, speed limited there by
+    ``max_yaw_rate_deg_s``, ``max_accel_mps2`` to speed up and brake, pitch/roll vibration
+    of ``vibration_deg``; it starts already moving, and the run ends at the route's end.
     """
 
+    kind: Literal["crawler", "rig"] = "crawler"
     start: Pose2D | None = None
     route: tuple[XY, ...] | str = ()
-    speed_mps: Float = Field(0.8, gt=0, le=1.5)
+    speed_mps: Float = Field(0.8, gt=0, le=40.0)
     lookahead_m: Float = Field(1.0, gt=0)
     lidar_height_m: Float = Field(0.35, ge=0.05, le=2.0)
     """Height of the LiDAR mast above the chassis top."""
+    corner_radius_m: Float = Field(1.0, gt=0)
+    max_yaw_rate_deg_s: Float = Field(90.0, gt=0)
+    max_accel_mps2: Float = Field(3.0, gt=0)
+    vibration_deg: Float = Field(0.3, ge=0, le=5.0)
+
+    @model_validator(mode="after")
+    def _check_kind(self):
+        if self.kind == "crawler" and self.speed_mps > 1.5:
+            raise _cross("speed_mps", f"the crawler drives at most 1.5 m/s (got {_num(self.speed_mps)}); "
+                                      "use kind: rig for vehicle speeds")
+        return self
 
 
 class LidarConfig(_Strict):

@@ -56,7 +56,7 @@ def resolve_route(route, desc, label: str = "scenario") -> list:
 
 
 class Simulation:
-    """A scenario instantiated: MuJoCo model, crawler, controller, pedestrians and LiDAR."""
+    """A scenario instantiated: MuJoCo model, crawler (driven, or carried as a rig), pedestrians and LiDAR."""
 
     def __init__(self, scenario, *, seed: int | None = None, distortion: bool | None = None,
                  duration_s: float | None = None):
@@ -72,15 +72,36 @@ class Simulation:
         people = expand_pedestrians(scenario.pedestrians, np.random.default_rng(ped_ss))
         r = scenario.robot
         start = desc.start if r.start is None else (r.start.x, r.start.y, np.deg2rad(r.start.yaw_deg))
+        label = str(scenario.source_file or scenario.name)
+        route = np.asarray(resolve_route(r.route, desc, label), dtype=np.float64).reshape(-1, 2)
+        if len(route) == 1 or (r.kind == "rig" and len(route)
+                               and np.linalg.norm(route[0] - np.asarray(start[:2])) > 1e-6):
+            route = np.vstack([start[:2], route])  # drive from the start to the route
+        self.rig = None
+        if r.kind == "rig":
+            from sim.rig import RigMotion
+
+            # The rig's start places the carrier in the world; its ground is probed once assembled.
+            rig_path = RigMotion(route, r.speed_mps, corner_radius_m=r.corner_radius_m,
+                                 max_yaw_rate=np.deg2rad(r.max_yaw_rate_deg_s), max_accel_mps2=r.max_accel_mps2,
+                                 vibration_deg=r.vibration_deg, label=label)
+            start = rig_path.start
         self.world, self.pedestrians = assemble_world(desc, start, CrawlerParams(lidar_height_m=r.lidar_height_m),
                                                       people)
         self.model, self.data = self.world.model, self.world.data
         self.crawler = Crawler(self.model, self.data)
-        label = str(scenario.source_file or scenario.name)
-        route = np.asarray(resolve_route(r.route, desc, label), dtype=np.float64).reshape(-1, 2)
-        if len(route) == 1:  # a single waypoint: drive there from the start
-            route = np.vstack([start[:2], route])
-        self.controller = RouteController(route, r.speed_mps, lookahead_m=r.lookahead_m) if len(route) else None
+        self.controller = None
+        if r.kind == "rig":
+            from sim.world import ground_height
+
+            self.rig = rig_path
+            rig_path.follow_ground(lambda xy: ground_height(self.model, self.data, xy))
+            root = self.crawler.root_body_id
+            self._rig_qpos = int(self.model.jnt_qposadr[self.model.body_jntadr[root]])
+            self._rig_qvel = int(self.model.jnt_dofadr[self.model.body_jntadr[root]])
+            self._rig_t0 = None  # the rig's clock starts with the first recorded sweep
+        elif len(route):
+            self.controller = RouteController(route, r.speed_mps, lookahead_m=r.lookahead_m)
         lc = scenario.lidar
         self.lidar_config = LidarConfig(
             sensor=scenario.sensor_spec(), noise_sigma_m=lc.noise_sigma_m, noise_clip_m=lc.noise_clip_m,
@@ -94,10 +115,19 @@ class Simulation:
     # -- physics
     def _step(self):
         m, d = self.model, self.data
-        if self.controller is not None and self.physics_steps % CONTROL_EVERY_STEPS == 0:
-            v, w = self.controller.command(self.crawler.T_world_base(), d.time)
-            self.crawler.set_twist(v, w)
-        mujoco.mj_step(m, d)
+        if self.rig is not None:
+            # Kinematic carrier: no dynamics, the free joint is set to the rig's pose at the new time.
+            d.time += m.opt.timestep
+            t = 0.0 if self._rig_t0 is None else d.time - self._rig_t0
+            pos, quat = self.rig.pose(t)
+            d.qpos[self._rig_qpos:self._rig_qpos + 3] = pos
+            d.qpos[self._rig_qpos + 3:self._rig_qpos + 7] = quat
+            d.qvel[:] = 0.0
+        else:
+            if self.controller is not None and self.physics_steps % CONTROL_EVERY_STEPS == 0:
+                v, w = self.controller.command(self.crawler.T_world_base(), d.time)
+                self.crawler.set_twist(v, w)
+            mujoco.mj_step(m, d)
         self.physics_steps += 1
         if self.pedestrians is not None:
             self.pedestrians.update(d.time)
@@ -137,6 +167,8 @@ class Simulation:
         """True when the recorded time is used up or the route is done and the robot has stopped."""
         if self.data.time - t0 >= self.duration_s - 1e-9:
             return True
+        if self.rig is not None:
+            return self.rig.done(self.data.time - t0)
         if self.controller is not None and self.controller.done:
             if self._stopped_since is None:
                 self._stopped_since = self.data.time
@@ -151,6 +183,8 @@ class Simulation:
         """
         self.warmup()
         t0 = self.data.time
+        if self.rig is not None:
+            self._rig_t0 = t0
         n = 0
         pending = None
         while not self.finished(t0):
@@ -214,7 +248,8 @@ def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: 
         write_rosbag(SequenceReader(out), rosbag, version=rosbag_version)
     wall = _time.perf_counter() - wall0
     return SimSummary(out=out, n_scans=n, sim_seconds=sim_s, wall_seconds=wall,
-                      route_done=bool(sim.controller.done) if sim.controller else False,
+                      route_done=(sim.rig.done(sim.data.time - WARMUP_S) if sim.rig is not None
+                                  else bool(sim.controller.done) if sim.controller else False),
                       physics_steps=sim.physics_steps, sweep_wall_ms=wall_ms)
 
 

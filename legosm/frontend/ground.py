@@ -36,7 +36,9 @@ def mark_ground(image: RangeImage, sensor: SensorSpec, cfg: GroundConfig) -> np.
 
     For rows i < ground_rows and every column, the pair (i, j)-(i+1, j) is ground (both pixels)
     when both hold a point and the slope alpha = atan2(dz, hypot(dx, dy)) between them is within
-    ``tolerance_deg`` of ``mount_angle_deg`` (lidar frame, radians internally).
+    ``tolerance_deg`` of ``mount_angle_deg`` (lidar frame, radians internally). With ``cfg.upper_check``
+    the upper pixel of a ground pair whose pair above (tested up to row ground_rows + 1) is steep needs its
+    own pair to rise at most ``upper_max_rise_m``: otherwise it is the foot of a wall, not floor.
     """
     if image.rows != sensor.rings:
         raise ScanError(f"mark_ground: image has {image.rows} rows but sensor {sensor.name!r} "
@@ -45,13 +47,28 @@ def mark_ground(image: RangeImage, sensor: SensorSpec, cfg: GroundConfig) -> np.
     ground = np.zeros((image.rows, image.cols), dtype=bool)
     if g <= 0:
         return ground
-    lo = image.xyz[:g].astype(np.float64)
-    hi = image.xyz[1:g + 1].astype(np.float64)
+    # Pairs (i, i+1) for i < n: the tested ones, plus the one above the top tested row when the sensor has it.
+    n = min(g + 1, image.rows - 1) if cfg.upper_check else g
+    lo = image.xyz[:n].astype(np.float64)
+    hi = image.xyz[1:n + 1].astype(np.float64)
     valid = image.valid
-    both = valid[:g] & valid[1:g + 1]
+    both = valid[:n] & valid[1:n + 1]
     d = hi - lo
     alpha = np.arctan2(d[..., 2], np.hypot(d[..., 0], d[..., 1]))
     ok = both & (np.abs(alpha - np.deg2rad(cfg.mount_angle_deg)) <= np.deg2rad(cfg.tolerance_deg))
-    ground[:g] |= ok
-    ground[1:g + 1] |= ok
+    ground[:g] |= ok[:g]
+    if cfg.upper_check:
+        # The upper pixel of a ground pair is ground only if the pair above it is not steep: a floor point
+        # and a wall-base point 15 cm up, 1 m on, pass the slope test from 7 m away, and that wall point
+        # tilts every plane triple it joins (issue 18: 1 deg of roll per step at 1 m per sweep).
+        # A pair that rises at most ``upper_max_rise_m`` stays ground: that is floor up to the wall. (An angle
+        # would not do: from 24 m a wall foot 33 cm up and the floor 10 m nearer are 2 deg apart.)
+        steep = both & ~ok
+        rise = d[..., 2] - np.hypot(d[..., 0], d[..., 1]) * np.tan(np.deg2rad(cfg.mount_angle_deg))
+        level = np.abs(rise) <= cfg.upper_max_rise_m
+        upper = ok[:g].copy()
+        upper[:n - 1] &= ~steep[1:n] | level[:n - 1]
+        ground[1:g + 1] |= upper
+    else:
+        ground[1:g + 1] |= ok[:g]
     return ground

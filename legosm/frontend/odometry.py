@@ -296,6 +296,43 @@ class ScanToScanOdometry:
                 break
         return T, min_eig, degenerate, n_corr, it + 1
 
+    def _solve(self, T, flat, sharp, walls, run1, run2, prior, passes: int):
+        """Step 1 then step 2 from ``T``; repeated from the result until it settles, at most ``passes`` times.
+
+        Without a prediction the guess may be metres off: the robust weights then drop the far matches after
+        ``weight_after_iteration`` iterations, so the solve restarts from its own result."""
+        e1 = e2 = (np.nan, False, 0, 0)
+        for _ in range(passes):
+            T_pass = T
+            if run1:
+                T, *e1 = self._step(T, flat, "plane", STEP1, prior_weight=prior)
+            if run2:
+                T, *e2 = self._step(T, sharp if self._edge_ok else np.zeros((0, 3)), "edge", STEP2, walls,
+                                    prior_weight=prior)
+            if pose_distance(T_pass, T)[0] < 10 * self.cfg.converge_trans_m:
+                break
+        return T, e1, e2
+
+    def _inliers(self, T, flat, sharp, walls) -> int:
+        """How many current features lie within ``start_inlier_m`` of their reference line / plane at ``T``."""
+        tol = self.cfg.start_inlier_m
+        R, t = T[:3, :3], T[:3, 3]
+        n = 0
+        if len(flat) and len(self._surf[0]) >= 3:
+            q = flat @ R.T + t
+            sel, a, b, cc = self._plane_corr(q)
+            d, _, ok = point_to_plane(q[sel], a, b, cc)
+            n += int(np.count_nonzero(ok & (np.abs(d) < tol)))
+        if self._edge_ok and len(sharp):
+            q = sharp @ R.T + t
+            sel, a, b = self._edge_corr(q)
+            n += int(np.count_nonzero(np.abs(point_to_line(q[sel], a, b)[0]) < tol))
+        if walls is not None and self._wall is not None:
+            q = walls @ R.T + t
+            sel, pw, nw = self._wall_corr(q)
+            n += int(np.count_nonzero(np.abs(np.sum(nw * (q[sel] - pw), axis=1)) < tol))
+        return n
+
     def register(self, sharp_xyz, flat_xyz, T_guess: np.ndarray, wall_xyz=None, gate: bool = True) -> OdometryResult:
         """T_prev_cur from the current sharp (edge) and flat (ground) features, metres, current frame;
         ``wall_xyz``: the current non-ground planar points for step 2 (``wall_planes``). ``gate=False`` (no
@@ -319,19 +356,25 @@ class ScanToScanOdometry:
             run1, run2 = run1 and len(flat) > 0, run2 and (len(sharp) > 0 or walls is not None)
         if not (run1 or run2):
             return OdometryResult(T, ok=False)
-        e1 = e2 = (np.nan, False, 0, 0)
-        # Without a prediction the guess may be metres off (a drive recorded from speed): the robust weights
-        # then drop the far matches after ``weight_after_iteration`` iterations, so solve again from the result
-        # until it settles (at most ``unpredicted_passes`` times).
-        for _ in range(1 if gate else c.unpredicted_passes):
-            T_pass = T
-            if run1:
-                T, *e1 = self._step(T, flat, "plane", STEP1, prior_weight=prior)
-            if run2:
-                T, *e2 = self._step(T, sharp if self._edge_ok else np.zeros((0, 3)), "edge", STEP2, walls,
-                                    prior_weight=prior)
-            if pose_distance(T_pass, T)[0] < 10 * c.converge_trans_m:
-                break
+        if gate:
+            T, e1, e2 = self._solve(T, flat, sharp, walls, run1, run2, prior, passes=1)
+        else:
+            # No velocity known (the first registration, or after a reset): the sensor may already move metres
+            # per sweep, and along a corridor the local solve from a zero guess stays near zero (loop corridor
+            # at 10 m/s: 0.04 m found for a 1.0 m step). Solve from the guess and from every start offset and
+            # keep the result that explains the most points. A start that lands in the basin already found
+            # (within 0.1 m) is not a new answer: the first one found, the guess's, stays.
+            best = None
+            for off in ((0.0, 0.0), *c.start_offsets_m):
+                T0 = T.copy()
+                T0[:3, 3] += T0[:3, :2] @ np.asarray(off, dtype=np.float64)
+                cand = self._solve(T0, flat, sharp, walls, run1, run2, prior, passes=c.unpredicted_passes)
+                if best is not None and pose_distance(best[1][0], cand[0])[0] < 0.1:
+                    continue
+                score = self._inliers(cand[0], flat, sharp, walls)
+                if best is None or score > best[0]:
+                    best = (score, cand)
+            T, e1, e2 = best[1]
         moved_m, turned_deg = pose_distance(T_guess, T)
         pred_m, pred_deg = pose_distance(np.eye(4), T_guess)
         if gate and (moved_m > c.max_step_m + c.max_step_fraction * pred_m

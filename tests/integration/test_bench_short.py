@@ -53,6 +53,13 @@ def loop(tmp_path_factory):
     return _bench(tmp_path_factory, "loop_corridor_return_short")
 
 
+@pytest.fixture(scope="module")
+def vehicle(tmp_path_factory):
+    """The loop corridor on the moving-sensor rig at 10 m/s, seed 3: before issue 18 the first registration
+    (from a zero guess) found 0.04 m for the 1.0 m step, and the path came out 3.4 % short."""
+    return _bench(tmp_path_factory, "loop_corridor_short_vehicle", seed=3)
+
+
 def _verdict(res):
     return "; ".join(c.line() for c in res.checks)
 
@@ -79,6 +86,13 @@ def test_loop_corridor_passes_its_goals(loop):
     names = {c.metric for c in loop.checks}
     assert {"ate_rmse_pct", "length_error_pct", "loops_true", "loops_false"} <= names
     assert all(c.passed for c in loop.checks if c.metric != "length_error_pct"), _verdict(loop)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("bench_loop_corridor_short_vehicle")
+def test_vehicle_speed_rig_passes_its_goals(vehicle):
+    assert vehicle.metrics["seed"] == 3
+    assert vehicle.passed, _verdict(vehicle)
 
 
 @pytest.mark.slow

@@ -96,6 +96,22 @@ def test_wall_is_not_ground():
     assert not ground.any()
 
 
+def test_the_foot_of_a_corridor_wall_is_not_ground():
+    """Floor 0.745 m down, walls 0.85 m left and 1.15 m right (the loop corridor seen from a rig): LeGO-LOAM's
+    pair test passes the floor point and the wall hit just above it at 7-24 m range; the upper check (an option,
+    off by default: no measured gain, see GroundConfig.upper_check) drops what rises more than 5 cm."""
+    sensor = sensor_preset("vlp16")
+    planes = [((0.0, 0.0, -1.0), 0.745), ((0.0, 1.0, 0.0), 0.85), ((0.0, -1.0, 0.0), 1.15)]
+    img = project(cast_planes(sensor, planes), sensor, ProjectionConfig())
+    z = img.xyz[..., 2]
+    lego = mark_ground(img, sensor, GroundConfig())
+    ours = mark_ground(img, sensor, GroundConfig(upper_check=True))
+    assert np.count_nonzero(lego & (z > -0.69)) > 10  # the wall feet LeGO-LOAM's rule calls ground
+    assert not np.any(ours & (z > -0.69))
+    floor = img.valid & (np.abs(z + 0.745) < 1e-6)
+    assert np.count_nonzero(ours) >= 0.9 * np.count_nonzero(lego & floor)  # the floor itself stays ground
+
+
 def test_empty_pixel_invalidates_the_pair():
     sensor = sensor_preset("vlp16")
     el = np.deg2rad(np.asarray(sensor.elevations_deg))
