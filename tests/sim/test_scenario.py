@@ -224,7 +224,7 @@ robot:
 def test_unknown_key_names_its_line_and_the_valid_keys(tmp_path):
     p = write(tmp_path, BAD_ROBOT)
     assert_error(error_of(p), p, 7, "robot.sped_mps",
-                 "unknown key; valid keys: start, route, speed_mps, lookahead_m, lidar_height_m")
+                 "unknown key; valid keys: kind, start, route, speed_mps, lookahead_m, lidar_height_m, corner_radius_m")
 
 
 def test_unknown_top_level_key(tmp_path):
@@ -262,7 +262,7 @@ def test_first_error_by_line_is_reported(tmp_path):
         ("seed: 1.5\n", 3, "seed", "must be an integer (got 1.5)"),
         ("seed: true\n", 3, "seed", "must be an integer (got true)"),
         ("robot:\n  speed_mps: '0.8'\n", 4, "robot.speed_mps", "must be a number (got '0.8')"),
-        ("robot:\n  speed_mps: 1.6\n", 4, "robot.speed_mps", "must be <= 1.5 (got 1.6)"),
+        ("robot:\n  speed_mps: 1.6\n", 4, "robot.speed_mps", "the crawler drives at most 1.5 m/s (got 1.6); use kind: rig"),
         ("robot:\n  lidar_height_m: 0.01\n", 4, "robot.lidar_height_m", "must be >= 0.05"),
         ("robot:\n  route:\n    - [0, 0]\n    - [1, 2, 3]\n", 6, "robot.route[1]", "exactly 2 values"),
         ("robot:\n  route:\n    - [0, 0]\n    - [1]\n", 6, "robot.route[1]", "exactly 2 values"),
