@@ -9,11 +9,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from legosm.config import MappingConfig
 from legosm.frontend.odometry import degeneracy_projection, point_to_line, solve_projected
+from legosm.knn import KnnIndex
 from legosm.lie import pose_distance, residual_jacobian, se3_exp
+from legosm.pca import neighbourhood_pca
 from legosm.types import Keyframe, transform_points
 from legosm.voxel import voxel_downsample
 
@@ -46,8 +47,8 @@ class ScanToMapMatcher:
         """Local map clouds (N, 3), world frame, metres (already downsampled)."""
         self._corner = np.asarray(corner_world, dtype=np.float64).reshape(-1, 3)
         self._surf = np.asarray(surf_world, dtype=np.float64).reshape(-1, 3)
-        self._corner_tree = cKDTree(self._corner) if len(self._corner) >= self.cfg.knn else None
-        self._surf_tree = cKDTree(self._surf) if len(self._surf) >= self.cfg.knn else None
+        self._corner_tree = KnnIndex(self._corner) if len(self._corner) >= self.cfg.knn else None
+        self._surf_tree = KnnIndex(self._surf) if len(self._surf) >= self.cfg.knn else None
 
     @property
     def map_ready(self) -> bool:
@@ -58,38 +59,28 @@ class ScanToMapMatcher:
     def _edges(self, q: np.ndarray):
         """Query indices and line points (a, b) for corner points q (world)."""
         c = self.cfg
-        d2, idx = self._corner_tree.query(q, k=c.knn)
+        d2, idx = self._corner_tree.query(q, c.knn)
         ok = d2[:, -1] ** 2 < c.max_sq_dist_m2
-        nb = self._corner[idx[ok]]  # (n, k, 3)
-        mu = nb.mean(axis=1)
-        X = nb - mu[:, None]
-        cov = np.einsum("nki,nkj->nij", X, X) / c.knn
-        lam, V = np.linalg.eigh(cov)  # ascending
+        mu, lam, _, v, _ = neighbourhood_pca(self._corner[idx[ok]])  # lam ascending
         line = lam[:, 2] > c.line_ratio * lam[:, 1]
         sel = np.nonzero(ok)[0][line]
-        v = V[line, :, 2]
+        v = v[line]
         mu = mu[line]
         return sel, mu + 0.1 * v, mu - 0.1 * v
 
     def _planes(self, q: np.ndarray):
         """Query indices, unit normals and offsets (n . x + off = 0) for surf points q (world)."""
         c = self.cfg
-        d2, idx = self._surf_tree.query(q, k=c.knn)
+        d2, idx = self._surf_tree.query(q, c.knn)
         ok = d2[:, -1] ** 2 < c.max_sq_dist_m2
-        nb = self._surf[idx[ok]]
         # Total least squares (PCA normal) on the neighbours. LeGO-LOAM solves [x y z] w = -1,
         # which is ill-conditioned for planes passing near the world origin.
-        mu = nb.mean(axis=1)
-        X = nb - mu[:, None]
-        cov = np.einsum("nki,nkj->nij", X, X)
-        lam, V = np.linalg.eigh(cov)
-        n = V[:, :, 0]
+        mu, lam, n, _, resid = neighbourhood_pca(self._surf[idx[ok]])
         off = -np.sum(n * mu, axis=1)
-        resid = np.abs(np.einsum("nkj,nj->nk", nb, n) + off[:, None])
         # Neighbours along one scan line (far walls: rings 1 m apart, columns 10 cm) pass any
         # residual test for every plane through their line: require a second direction of spread.
         spread = lam[:, 1] > 9.0 * lam[:, 0]
-        flat = np.all(resid <= c.plane_tolerance_m, axis=1) & spread
+        flat = (resid <= c.plane_tolerance_m) & spread
         sel = np.nonzero(ok)[0][flat]
         return sel, n[flat], off[flat]
 

@@ -23,10 +23,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from legosm.config import OdometryConfig
+from legosm.knn import KnnIndex
 from legosm.lie import pose_distance, residual_jacobian, se3_exp
+from legosm.pca import neighbourhood_pca
 
 __all__ = ["OdometryResult", "ScanToScanOdometry", "point_to_line", "point_to_plane", "solve_projected",
            "degeneracy_projection"]
@@ -149,29 +150,23 @@ class ScanToScanOdometry:
         c = self.cfg
         if len(xyz) < c.wall_knn:
             return None
-        tree = cKDTree(xyz)
-        d, idx = tree.query(xyz, k=c.wall_knn)
-        nb = xyz[idx]
-        mu = nb.mean(axis=1)
-        X = nb - mu[:, None]
-        lam, V = np.linalg.eigh(np.einsum("nki,nkj->nij", X, X))
-        n = V[:, :, 0]
-        resid = np.abs(np.einsum("nkj,nj->nk", X, n))
+        d, idx = KnnIndex(xyz).query(xyz, c.wall_knn)
+        _, lam, n, _, resid = neighbourhood_pca(xyz[idx])
         # Spread in two directions, in absolute terms: near a wall the nearest neighbours are often one column
         # of ring points (a vertical line whose jitter is the voxel lattice, fixed to the sensor); a normal fitted
         # to that is random about the line, and those random normals pulled every step towards zero motion.
-        ok = (d[:, -1] < c.wall_knn_radius_m) & np.all(resid <= c.wall_plane_tolerance_m, axis=1) \
+        ok = (d[:, -1] < c.wall_knn_radius_m) & (resid <= c.wall_plane_tolerance_m) \
             & (lam[:, 1] > 9.0 * lam[:, 0]) & (lam[:, 1] >= c.wall_knn * c.wall_min_spread_m ** 2)
         if np.count_nonzero(ok) < c.min_correspondences:
             return None
         p, n = xyz[ok], n[ok]
-        return p, n, cKDTree(p)
+        return p, n, KnnIndex(p)
 
     @staticmethod
     def _index(xyz, ring):
         xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
         ring = np.asarray(ring, dtype=np.int64).reshape(-1)
-        return (xyz, ring, cKDTree(xyz) if len(xyz) else None)
+        return (xyz, ring, KnnIndex(xyz) if len(xyz) else None)
 
     @property
     def has_reference(self) -> bool:
@@ -181,12 +176,8 @@ class ScanToScanOdometry:
 
     def _knn(self, ref, q):
         xyz, ring, tree = ref
-        k = min(self.cfg.neighbours, len(xyz))
-        d2, idx = tree.query(q, k=k)
-        if k == 1:
-            d2, idx = d2[:, None], idx[:, None]
-        d2 = d2**2
-        return d2, idx, ring
+        d, idx = tree.query(q, self.cfg.neighbours)
+        return d**2, idx, ring
 
     def _edge_corr(self, q: np.ndarray):
         """Indices (valid,) of query points and the line points a, b in the previous cloud."""
@@ -224,7 +215,8 @@ class ScanToScanOdometry:
     def _wall_corr(self, q: np.ndarray):
         """Query indices, reference points and normals of the nearest planar reference point (within 1 m)."""
         p, n, tree = self._wall
-        d, j = tree.query(q, k=1, distance_upper_bound=self.cfg.wall_max_distance_m)
+        d, j = tree.query(q, 1, max_distance=self.cfg.wall_max_distance_m)
+        d, j = d[:, 0], j[:, 0]
         sel = np.nonzero(np.isfinite(d))[0]
         return sel, p[j[sel]], n[j[sel]]
 
