@@ -13,7 +13,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["neighbourhood_pca"]
+__all__ = ["neighbourhood_pca", "smallest_eigenpairs"]
 
 
 def neighbourhood_pca(nb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -34,6 +34,39 @@ def neighbourhood_pca(nb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     if n:
         _pca(nb, mu, lam, normal, direction, resid)
     return mu, lam, normal, direction, resid
+
+
+def smallest_eigenpairs(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For many symmetric 3x3 matrices ``cov`` (N, 3, 3): (smallest eigenvalue clamped at 0 (N,), its unit
+    eigenvector (N, 3), trace (N,)), in closed form."""
+    cov = np.ascontiguousarray(cov, dtype=np.float64)
+    if cov.ndim != 3 or cov.shape[1:] != (3, 3):
+        raise ValueError(f"matrices must be (N, 3, 3), got shape {cov.shape}")
+    n = len(cov)
+    lam, vec, tr = np.empty(n), np.empty((n, 3)), np.empty(n)
+    if n:
+        _smallest(cov, lam, vec, tr)
+    return lam, vec, tr
+
+
+@numba.njit(cache=True, nogil=True)
+def _smallest(cov, lam, vec, tr):
+    for i in range(cov.shape[0]):
+        a00, a01, a02 = cov[i, 0, 0], cov[i, 0, 1], cov[i, 0, 2]
+        a11, a12, a22 = cov[i, 1, 1], cov[i, 1, 2], cov[i, 2, 2]
+        t = a00 + a11 + a22
+        q = t / 3.0
+        p1 = a01 * a01 + a02 * a02 + a12 * a12
+        p = math.sqrt(max((a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2.0 * p1, 0.0) / 6.0)
+        e0 = q
+        if p > 1e-18:
+            b00, b11, b22 = (a00 - q) / p, (a11 - q) / p, (a22 - q) / p
+            b01, b02, b12 = a01 / p, a02 / p, a12 / p
+            r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02))
+            e0 = q + 2.0 * p * math.cos(math.acos(min(max(r, -1.0), 1.0)) / 3.0 + 2.0 * math.pi / 3.0)
+        tr[i] = t
+        lam[i] = max(e0, 0.0)
+        _eigvec(a00, a01, a02, a11, a12, a22, e0, vec[i])
 
 
 @numba.njit(cache=True, nogil=True)

@@ -59,3 +59,17 @@ def test_degenerate_neighbourhoods():
     assert neighbourhood_pca(np.zeros((0, 5, 3)))[0].shape == (0, 3)
     with pytest.raises(ValueError, match=r"\(N, k, 3\)"):
         neighbourhood_pca(np.zeros((4, 3)))
+
+
+def test_smallest_eigenpairs_equals_eigh():
+    from legosm.pca import smallest_eigenpairs
+
+    nb = _neighbourhoods(np.random.default_rng(2), n=1000)
+    X = nb - nb.mean(axis=1, keepdims=True)
+    cov = np.einsum("nki,nkj->nij", X, X)
+    lam, vec, tr = smallest_eigenpairs(cov)
+    rlam, rvec = np.linalg.eigh(cov)
+    np.testing.assert_allclose(lam / rlam[:, 2], np.maximum(rlam[:, 0], 0) / rlam[:, 2], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tr, np.trace(cov, axis1=1, axis2=2), rtol=1e-12)
+    planes = slice(0, 1000)
+    assert np.all(np.abs(np.abs(np.sum(vec[planes] * rvec[planes, :, 0], axis=1)) - 1.0) < 1e-6)
