@@ -26,30 +26,17 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ("narrow_corridor_short,loop_corridor_short,simple_loop_short,parking_garage_short,mine_roadway_short,"
            "loop_corridor_return_short")
-STAGE_COLUMNS = ("projection", "ground", "segmentation", "features", "deskew", "odometry", "mapping", "backend",
-                 "loop")
-
-
-def _sequence(name: str, seed: int) -> Path:
-    from sim.scenario import load_scenario
-    from sim.simulator import simulate_once
-
-    out = ROOT / "runs" / "seq" / f"{name}_s{seed}"
-    if not (out / "sequence.yaml").is_file():
-        sc = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
-        simulate_once(sc.model_copy(update={"seed": seed}), out, progress=False)
-    return out
-
-
 def measure(name: str, seed: int, peer: bool, maps: bool) -> dict:
     """Every figure of one scenario, in this process."""
     import resource
 
+    from accuracy_seeds import sequence  # benchmarks/ is this script's directory: its simulated-sequence cache
+
     from legosm.config import LegoSMConfig
     from legosm.io.sequence import SequenceReader
-    from legosm.pipeline import LegoSM
+    from legosm.pipeline import STAGES, LegoSM
 
-    seq = SequenceReader(_sequence(name, seed))
+    seq = SequenceReader(sequence(name, seed))
     scans = [seq[i] for i in range(len(seq))]  # read before timing
     stamps = np.asarray(seq.stamps, dtype=np.float64)
     pipe = LegoSM(LegoSMConfig().with_overrides({"loop": {"method": "both"}}), seq.sensor)
@@ -65,7 +52,7 @@ def measure(name: str, seed: int, peer: bool, maps: bool) -> dict:
         "scenario": name, "seed": seed, "scans": len(scans), "duration_s": float(stamps[-1] - stamps[0]),
         "scans_per_s": len(scans) / wall, "median_ms": float(np.median(lat)),
         "p95_ms": float(np.percentile(lat, 95)), "p99_ms": float(np.percentile(lat, 99)),
-        "stages_ms": {k: timing[k]["median_ms"] for k in STAGE_COLUMNS if k in timing},
+        "stages_ms": {k: timing[k]["median_ms"] for k in STAGES if k in timing and k != "total"},
         "keyframes": len(pipe.keyframes),
         "segmatch_ms_per_keyframe": pipe.counters.get("segmatch_ms", 0.0) / max(len(pipe.keyframes), 1),
     }

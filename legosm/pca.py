@@ -50,21 +50,30 @@ def smallest_eigenpairs(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 @numba.njit(cache=True, nogil=True)
+def _eigenvalues(a00, a01, a02, a11, a12, a22):
+    """(smallest, middle, largest) eigenvalue of the symmetric 3x3 A: the trigonometric solution of its
+    characteristic cubic (q, q, q when A = q I)."""
+    q = (a00 + a11 + a22) / 3.0
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    p = math.sqrt(max((a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2.0 * p1, 0.0) / 6.0)
+    if p <= 1e-18:
+        return q, q, q
+    b00, b11, b22 = (a00 - q) / p, (a11 - q) / p, (a22 - q) / p
+    b01, b02, b12 = a01 / p, a02 / p, a12 / p
+    r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02))
+    phi = math.acos(min(max(r, -1.0), 1.0)) / 3.0
+    e0 = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    e2 = q + 2.0 * p * math.cos(phi)
+    return e0, 3.0 * q - e0 - e2, e2
+
+
+@numba.njit(cache=True, nogil=True)
 def _smallest(cov, lam, vec, tr):
     for i in range(cov.shape[0]):
         a00, a01, a02 = cov[i, 0, 0], cov[i, 0, 1], cov[i, 0, 2]
         a11, a12, a22 = cov[i, 1, 1], cov[i, 1, 2], cov[i, 2, 2]
-        t = a00 + a11 + a22
-        q = t / 3.0
-        p1 = a01 * a01 + a02 * a02 + a12 * a12
-        p = math.sqrt(max((a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2.0 * p1, 0.0) / 6.0)
-        e0 = q
-        if p > 1e-18:
-            b00, b11, b22 = (a00 - q) / p, (a11 - q) / p, (a22 - q) / p
-            b01, b02, b12 = a01 / p, a02 / p, a12 / p
-            r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02))
-            e0 = q + 2.0 * p * math.cos(math.acos(min(max(r, -1.0), 1.0)) / 3.0 + 2.0 * math.pi / 3.0)
-        tr[i] = t
+        e0 = _eigenvalues(a00, a01, a02, a11, a12, a22)[0]
+        tr[i] = a00 + a11 + a22
         lam[i] = max(e0, 0.0)
         _eigvec(a00, a01, a02, a11, a12, a22, e0, vec[i])
 
@@ -127,27 +136,7 @@ def _pca(nb, mu, lam, normal, direction, resid):
             a12 += y * z
             a22 += z * z
         mu[i, 0], mu[i, 1], mu[i, 2] = mx, my, mz
-        p1 = a01 * a01 + a02 * a02 + a12 * a12
-        q = (a00 + a11 + a22) / 3.0
-        if p1 <= 1e-30 * (q * q + 1e-300):  # diagonal
-            e0, e1, e2 = a00, a11, a22
-            if e0 > e1:
-                e0, e1 = e1, e0
-            if e1 > e2:
-                e1, e2 = e2, e1
-            if e0 > e1:
-                e0, e1 = e1, e0
-        else:
-            b00, b11, b22 = a00 - q, a11 - q, a22 - q
-            p = math.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * p1) / 6.0)
-            inv = 1.0 / p
-            det = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
-                   + a02 * (a01 * a12 - b11 * a02)) * inv * inv * inv
-            r = min(max(0.5 * det, -1.0), 1.0)
-            phi = math.acos(r) / 3.0
-            e2 = q + 2.0 * p * math.cos(phi)
-            e0 = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
-            e1 = 3.0 * q - e0 - e2
+        e0, e1, e2 = _eigenvalues(a00, a01, a02, a11, a12, a22)
         lam[i, 0], lam[i, 1], lam[i, 2] = max(e0, 0.0), e1, e2
         _eigvec(a00, a01, a02, a11, a12, a22, e0, normal[i])
         _eigvec(a00, a01, a02, a11, a12, a22, e2, direction[i])

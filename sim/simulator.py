@@ -98,7 +98,6 @@ class Simulation:
             rig_path.follow_ground(lambda xy: ground_height(self.model, self.data, xy))
             root = self.crawler.root_body_id
             self._rig_qpos = int(self.model.jnt_qposadr[self.model.body_jntadr[root]])
-            self._rig_qvel = int(self.model.jnt_dofadr[self.model.body_jntadr[root]])
             self._rig_t0 = None  # the rig's clock starts with the first recorded sweep
         elif len(route):
             self.controller = RouteController(route, r.speed_mps, lookahead_m=r.lookahead_m)
@@ -163,13 +162,19 @@ class Simulation:
         self._record_sweep()
         return self.lidar.finish()
 
+    def route_done(self, t0: float) -> bool:
+        """True once the rig has reached its route's end, or the route controller has stopped at its last waypoint."""
+        if self.rig is not None:
+            return self.rig.done(self.data.time - t0)
+        return bool(self.controller is not None and self.controller.done)
+
     def finished(self, t0: float) -> bool:
         """True when the recorded time is used up or the route is done and the robot has stopped."""
         if self.data.time - t0 >= self.duration_s - 1e-9:
             return True
         if self.rig is not None:
-            return self.rig.done(self.data.time - t0)
-        if self.controller is not None and self.controller.done:
+            return self.route_done(t0)
+        if self.route_done(t0):
             if self._stopped_since is None:
                 self._stopped_since = self.data.time
             return self.data.time - self._stopped_since >= 1.0
@@ -248,8 +253,7 @@ def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: 
         write_rosbag(SequenceReader(out), rosbag, version=rosbag_version)
     wall = _time.perf_counter() - wall0
     return SimSummary(out=out, n_scans=n, sim_seconds=sim_s, wall_seconds=wall,
-                      route_done=(sim.rig.done(sim.data.time - WARMUP_S) if sim.rig is not None
-                                  else bool(sim.controller.done) if sim.controller else False),
+                      route_done=sim.route_done(WARMUP_S),
                       physics_steps=sim.physics_steps, sweep_wall_ms=wall_ms)
 
 
