@@ -1,4 +1,10 @@
-"""The 3-D OctoMap of the map keyframes (pyoctomap: the real OctoMap library, ``.bt`` files).
+"""The 3-D OctoMap of the map keyframes: OctoMap's insertion, pruning and ``.bt``, bit for bit, from numba kernels.
+
+The insertion arithmetic (:mod:`legosm.maps.voxel_logodds`) and the maximum-likelihood pruned tree with its
+``.bt`` (:mod:`legosm.maps.octree_bt`) reproduce OctoMap 1.10 exactly: the ``.bt`` bytes and the grid equal those
+pyoctomap builds from the same calls (``tests/legosm/maps/test_octomap_equivalence.py``; parking garage short,
+36 map keyframes: 3.3 MB ``.bt`` identical, 48 s with pyoctomap, 2.4 s here). pyoctomap still reads ``.bt`` files
+(:func:`read_bt`) and is the reference in the tests.
 
 Each map keyframe is inserted from its sensor origin (world frame, final pose):
 
@@ -33,30 +39,27 @@ import numpy as np
 
 from legosm.config import OctoMapConfig
 from legosm.errors import FormatError
+from legosm.maps.octree_bt import PrunedOctree, prune_octree
+from legosm.maps.voxel_logodds import TREE_MAX_KEY, VoxelLogOdds
 
-__all__ = ["POINT_DROP", "POINT_GROUND", "POINT_OBSTACLE", "build_octomap", "OctreeLeaves", "octree_leaves",
+__all__ = ["POINT_DROP", "POINT_GROUND", "POINT_OBSTACLE", "build_octomap", "OctoMap", "OctreeLeaves", "octree_leaves",
            "serialise_bt", "read_bt"]
 
 POINT_DROP, POINT_GROUND, POINT_OBSTACLE = 0, 1, 2
 
 
-def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConfig(), progress=None):
-    """A ``pyoctomap.OcTree`` of the map keyframes; ``label`` (N,) is POINT_* per stored point.
+def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConfig(), progress=None,
+                  keep_log_odds: bool = True) -> "OctoMap":
+    """The :class:`OctoMap` of the map keyframes; ``label`` (N,) is POINT_* per stored point.
 
-    ``progress(k, K)`` is called after every keyframe when given.
+    ``progress(k, K)`` is called after every keyframe when given. ``keep_log_odds`` False frees the voxel
+    log-odds once the pruned tree is made (``OctoMap.log_odds`` is then unavailable).
     """
-    import pyoctomap
-
-    tree = pyoctomap.OcTree(float(cfg.resolution_m))
-    tree.setProbHit(float(cfg.prob_hit))
-    tree.setProbMiss(float(cfg.prob_miss))
-    tree.setClampingThresMin(float(cfg.clamping_min))
-    tree.setClampingThresMax(float(cfg.clamping_max))
     world = keyframes.world_points()
     origins = keyframes.origins
     res = float(cfg.resolution_m)
-    to_miss = _logit(cfg.prob_miss) - _logit(cfg.prob_hit)
-    centres = lambda keys: np.ascontiguousarray((keys + 0.5) * res)  # noqa: E731
+    vox = _voxels_for(world, origins, label, cfg)
+    to_miss = np.float32(_logit(cfg.prob_miss) - _logit(cfg.prob_hit))  # as pyoctomap's updateNodes casts it
     for k in range(len(keyframes)):
         a, b = keyframes.offsets[k], keyframes.offsets[k + 1]
         pts, lab, o = world[a:b], label[a:b], origins[k]
@@ -67,18 +70,69 @@ def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConf
             rays = np.concatenate([obstacle, ground])
             if len(rays):
                 # one insertion: every voxel this keyframe's rays cross gets one miss, however many cross it
-                tree.insertPointCloud(np.ascontiguousarray(rays), o, -1.0, True)
+                vox.insert(rays, o)
                 gk = np.unique(np.floor(ground / res).astype(np.int64), axis=0)
                 if len(ok) and len(gk):
                     gk = gk[~_rows_in(gk, ok)]
                 if len(gk):  # floor endpoints are not obstacles: their hit becomes a miss
-                    tree.updateNodes(centres(gk), float(to_miss), True)
+                    vox.update(gk + TREE_MAX_KEY, float(to_miss))
         elif len(ok):
-            tree.updateNodes(centres(ok), True, True)  # one hit per voxel and keyframe
+            vox.update(ok + TREE_MAX_KEY, float(vox.hit))  # one hit per voxel and keyframe
         if progress is not None:
             progress(k + 1, len(keyframes))
-    tree.updateInnerOccupancy()
-    return tree
+    pruned = prune_octree(vox)
+    return OctoMap(vox if keep_log_odds else None, pruned, res)
+
+
+def _voxels_for(world: np.ndarray, origins: np.ndarray, label: np.ndarray, cfg: OctoMapConfig) -> VoxelLogOdds:
+    """An empty :class:`VoxelLogOdds` whose key box holds every ray and endpoint of ``world`` from ``origins``,
+    with OctoMap's float32 log-odds of ``cfg``."""
+    res = float(cfg.resolution_m)
+    used = world[label != POINT_DROP]
+    pts = np.concatenate([used, origins]) if len(used) else np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+    f32 = lambda p: float(np.float32(_logit(p)))  # noqa: E731 OctoMap stores log-odds as float
+    probe = VoxelLogOdds(res, [0, 0, 0], [0, 0, 0], 0, 0, 0, 0, capacity=1)
+    keys = np.concatenate([probe.keys_of(pts), np.floor(pts / res).astype(np.int64) + TREE_MAX_KEY])
+    lo, hi = keys.min(axis=0) - 1, keys.max(axis=0) + 1
+    return VoxelLogOdds(res, lo, hi, f32(cfg.prob_hit), f32(cfg.prob_miss), f32(cfg.clamping_min),
+                        f32(cfg.clamping_max))
+
+
+@dataclass
+class OctoMap:
+    """An OctoMap built by :func:`build_octomap`: the voxel log-odds (``voxels``) and the pruned
+    maximum-likelihood octree ``writeBinary`` makes of them (``pruned``; leaves, ``.bt``)."""
+
+    voxels: VoxelLogOdds | None
+    pruned: PrunedOctree
+    resolution: float
+
+    def getNumLeafNodes(self) -> int:  # noqa: N802 pyoctomap's name, so a read .bt and a built map answer alike
+        return self.pruned.num_leaves
+
+    def getResolution(self) -> float:  # noqa: N802
+        return self.resolution
+
+    def log_odds(self, xyz: np.ndarray) -> np.ndarray:
+        """(N,) float32 log-odds of the voxels holding world points ``xyz`` (N, 3) (NaN: never observed)."""
+        if self.voxels is None:
+            raise ValueError("this OctoMap was built with keep_log_odds=False")
+        keys = self.voxels.keys_of(np.asarray(xyz, dtype=np.float64).reshape(-1, 3))
+        bk, cells = self.voxels.brick_arrays()
+        idx = {tuple(k): i for i, k in enumerate(bk.tolist())}
+        out = np.full(len(keys), np.nan, dtype=np.float32)
+        for n, k in enumerate(keys):
+            b = idx.get(tuple(int(v) & ~7 for v in k))
+            if b is not None and cells[b, _local_offset(k), 1] != 0:
+                out[n] = cells[b, _local_offset(k), 0]
+        return out
+
+
+def _local_offset(k) -> int:
+    o = 0
+    for b in (2, 1, 0):
+        o = (o << 3) | (((int(k[0]) >> b) & 1) | (((int(k[1]) >> b) & 1) << 1) | (((int(k[2]) >> b) & 1) << 2))
+    return o
 
 
 def _logit(p: float) -> float:
@@ -103,8 +157,12 @@ class OctreeLeaves:
 
 
 def octree_leaves(tree, z_range: tuple[float, float] | None = None, boxes: np.ndarray | None = None) -> OctreeLeaves:
-    """Every leaf of ``tree``; or only those in a z slab; or in ``boxes`` (B, 6) [x0 y0 z0 x1 y1 z1] (a leaf
-    overlapping two boxes is listed twice)."""
+    """Every leaf of ``tree`` (an :class:`OctoMap` or a ``pyoctomap.OcTree``); or only those in a z slab; or in
+    ``boxes`` (B, 6) [x0 y0 z0 x1 y1 z1] (from a pyoctomap tree a leaf overlapping two boxes is listed twice)."""
+    if isinstance(tree, OctoMap):
+        sel = tree.pruned.select(boxes, z_range)
+        centre, size = tree.pruned.centres(sel)
+        return OctreeLeaves(centre, size, tree.pruned.leaf_occ[sel])
     if tree.size() == 0:
         return OctreeLeaves(np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=bool))
     if boxes is None and z_range is not None:
@@ -126,8 +184,10 @@ def octree_leaves(tree, z_range: tuple[float, float] | None = None, boxes: np.nd
 
 
 def serialise_bt(tree) -> bytes:
-    """The OctoMap binary ``.bt`` of ``tree``. OctoMap first turns the tree maximum-likelihood and prunes it
-    (in place), as ``octomap_server`` and ``binvox2bt`` write it."""
+    """The OctoMap binary ``.bt`` of ``tree`` (an :class:`OctoMap` or a ``pyoctomap.OcTree``): maximum-likelihood and
+    pruned, as ``octomap_server`` and ``binvox2bt`` write it (a pyoctomap tree is changed so in place)."""
+    if isinstance(tree, OctoMap):
+        return tree.pruned.to_bt()
     data = tree.writeBinary()
     if not data:
         raise FormatError("OctoMap could not serialise the tree")

@@ -134,8 +134,7 @@ def test_three_hits_outlast_six_misses():
     assert expect == pytest.approx(0.1091, abs=1e-4)
     near_box = np.all((lv.center >= BOX_LO - 0.03) & (lv.center <= BOX_HI + 0.03), axis=1) & lv.occupied
     assert near_box.any()
-    for c in lv.center[near_box]:
-        assert tree.search(c).getLogOdds() == pytest.approx(expect, abs=1e-4)
+    assert np.allclose(tree.log_odds(lv.center[near_box]), expect, atol=1e-4)
 
 
 def test_without_clearing_the_pedestrian_stays():
