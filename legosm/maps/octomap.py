@@ -49,13 +49,14 @@ POINT_DROP, POINT_GROUND, POINT_OBSTACLE = 0, 1, 2
 
 
 def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConfig(), progress=None,
-                  keep_log_odds: bool = True) -> "OctoMap":
+                  keep_log_odds: bool = True, world: np.ndarray | None = None) -> "OctoMap":
     """The :class:`OctoMap` of the map keyframes; ``label`` (N,) is POINT_* per stored point.
 
     ``progress(k, K)`` is called after every keyframe when given. ``keep_log_odds`` False frees the voxel
-    log-odds once the pruned tree is made (``OctoMap.log_odds`` is then unavailable).
+    log-odds once the pruned tree is made (``OctoMap.log_odds`` is then unavailable). ``world``: the stored
+    points in the world frame when the caller has them (``keyframes.world_points()``).
     """
-    world = keyframes.world_points()
+    world = keyframes.world_points() if world is None else world
     origins = keyframes.origins
     res = float(cfg.resolution_m)
     vox = _voxels_for(world, origins, label, cfg)
@@ -64,14 +65,14 @@ def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConf
         a, b = keyframes.offsets[k], keyframes.offsets[k + 1]
         pts, lab, o = world[a:b], label[a:b], origins[k]
         obstacle = pts[lab == POINT_OBSTACLE]
-        ok = np.unique(np.floor(obstacle / res).astype(np.int64), axis=0)  # obstacle endpoint voxels
+        ok = _unique_rows(np.floor(obstacle / res).astype(np.int64))  # obstacle endpoint voxels
         if cfg.clearing:
             ground = pts[lab == POINT_GROUND]
             rays = np.concatenate([obstacle, ground])
             if len(rays):
                 # one insertion: every voxel this keyframe's rays cross gets one miss, however many cross it
                 vox.insert(rays, o)
-                gk = np.unique(np.floor(ground / res).astype(np.int64), axis=0)
+                gk = _unique_rows(np.floor(ground / res).astype(np.int64))
                 if len(ok) and len(gk):
                     gk = gk[~_rows_in(gk, ok)]
                 if len(gk):  # floor endpoints are not obstacles: their hit becomes a miss
@@ -133,6 +134,18 @@ def _local_offset(k) -> int:
     for b in (2, 1, 0):
         o = (o << 3) | (((int(k[0]) >> b) & 1) | (((int(k[1]) >> b) & 1) << 1) | (((int(k[2]) >> b) & 1) << 2))
     return o
+
+
+def _unique_rows(keys: np.ndarray) -> np.ndarray:
+    """The distinct rows of int (N, 3) voxel indices (|index| < 2**20), by a 1-D unique of packed keys (the
+    order differs from ``np.unique(axis=0)``; the updates of distinct voxels commute)."""
+    if len(keys) == 0:
+        return keys.reshape(0, 3)
+    if np.abs(keys).max() >= 1 << 19:
+        raise ValueError("voxel index beyond +-2**19: outside every OctoMap")
+    b = keys + (1 << 20)
+    u = np.unique((b[:, 0] << 42) | (b[:, 1] << 21) | b[:, 2])
+    return np.stack([(u >> 42) & 0x1FFFFF, (u >> 21) & 0x1FFFFF, u & 0x1FFFFF], axis=1) - (1 << 20)
 
 
 def _logit(p: float) -> float:

@@ -132,6 +132,8 @@ def _in_boxes(keys, size, lo, hi, order, sorted_x, group, out):
     for bi in range(len(lo)):
         for g in range(len(group) - 1):
             a0, e0 = group[g], group[g + 1]
+            if e0 <= a0:
+                continue
             s = size[order[a0]]
             a = a0 + np.searchsorted(sorted_x[a0:e0], lo[bi, 0] - s, side="left")
             e = a0 + np.searchsorted(sorted_x[a0:e0], hi[bi, 0], side="right")
@@ -207,7 +209,12 @@ class PrunedOctree:
         out = np.zeros(self.num_leaves, dtype=bool)
         if len(lo) and self.num_leaves:
             size = self.leaf_size_keys()
-            order = np.lexsort((self.leaf_key[:, 0], size))
+            # only leaves overlapping the boxes' common bounding box can overlap a box
+            cand = np.flatnonzero(np.all((self.leaf_key + size[:, None] >= lo.min(axis=0))
+                                         & (self.leaf_key <= hi.max(axis=0)), axis=1))
+            if len(cand) == 0:
+                return out
+            order = cand[np.lexsort((self.leaf_key[cand, 0], size[cand]))]
             ss = size[order]
             group = np.concatenate([[0], np.flatnonzero(np.diff(ss)) + 1, [len(ss)]]).astype(np.int64)
             _in_boxes(self.leaf_key, size, lo, hi, order, np.ascontiguousarray(self.leaf_key[order, 0]), group, out)

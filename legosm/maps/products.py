@@ -90,7 +90,8 @@ def build_map_products(keyframes: MapKeyframes, cfg: MapsConfig = MapsConfig(), 
     vox_label = np.full(len(gm.xyz), POINT_DROP, dtype=np.int8)
     vox_label[ground] = POINT_GROUND
     vox_label[kept] = POINT_OBSTACLE
-    tree = build_octomap(keyframes, vox_label[gm.point_voxel], cfg.octomap, progress, keep_log_odds=False)
+    tree = build_octomap(keyframes, vox_label[gm.point_voxel], cfg.octomap, progress, keep_log_odds=False,
+                         world=world)
     bt = serialise_bt(tree)  # maximum-likelihood and pruned, as OctoMap writes it: the grid reads that tree
     tm["octomap"] = time.perf_counter() - t0
 
