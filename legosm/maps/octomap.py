@@ -40,7 +40,7 @@ import numpy as np
 from legosm.config import OctoMapConfig
 from legosm.errors import FormatError
 from legosm.maps.octree_bt import PrunedOctree, prune_octree
-from legosm.maps.voxel_logodds import TREE_MAX_KEY, VoxelLogOdds
+from legosm.maps.voxel_logodds import TREE_MAX_KEY, VoxelLogOdds, _offset
 
 __all__ = ["POINT_DROP", "POINT_GROUND", "POINT_OBSTACLE", "build_octomap", "OctoMap", "OctreeLeaves", "octree_leaves",
            "serialise_bt", "read_bt"]
@@ -124,16 +124,10 @@ class OctoMap:
         out = np.full(len(keys), np.nan, dtype=np.float32)
         for n, k in enumerate(keys):
             b = idx.get(tuple(int(v) & ~7 for v in k))
-            if b is not None and cells[b, _local_offset(k), 1] != 0:
-                out[n] = cells[b, _local_offset(k), 0]
+            o = _offset(int(k[0]), int(k[1]), int(k[2]))
+            if b is not None and cells[b, o, 1] != 0:
+                out[n] = cells[b, o, 0]
         return out
-
-
-def _local_offset(k) -> int:
-    o = 0
-    for b in (2, 1, 0):
-        o = (o << 3) | (((int(k[0]) >> b) & 1) | (((int(k[1]) >> b) & 1) << 1) | (((int(k[2]) >> b) & 1) << 2))
-    return o
 
 
 def _unique_rows(keys: np.ndarray) -> np.ndarray:

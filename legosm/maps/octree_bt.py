@@ -267,7 +267,7 @@ def prune_octree(voxels: VoxelLogOdds) -> PrunedOctree:
         codes[inv[keep], child[keep]] = _CODE[types[keep]]
         word = codes.astype(np.uint16) << (2 * (np.arange(8) % 4)).astype(np.uint16)
         lo_b, hi_b = word[:, :4].sum(axis=1), word[:, 4:].sum(axis=1)
-        ik.append((_morton_np(parent_base[inner]) << 5) | p)
+        ik.append((_mortons(np.ascontiguousarray(parent_base[inner])) << 5) | p)
         ic.append(np.stack([lo_b[inner], hi_b[inner]], axis=1).astype(np.uint8))
         occ_parent = occ_n == count
         keys = parent_base
@@ -278,8 +278,10 @@ def prune_octree(voxels: VoxelLogOdds) -> PrunedOctree:
                         inner_code[order])
 
 
-def _morton_np(keys: np.ndarray) -> np.ndarray:
-    m = np.zeros(len(keys), np.int64)
-    for b in range(15, -1, -1):
-        m = (m << 3) | (((keys[:, 0] >> b) & 1) | (((keys[:, 1] >> b) & 1) << 1) | (((keys[:, 2] >> b) & 1) << 2))
-    return m
+@numba.njit(cache=True, nogil=True)
+def _mortons(keys):
+    """(N,) Morton codes of (N, 3) keys."""
+    out = np.empty(len(keys), np.int64)
+    for i in range(len(keys)):
+        out[i] = _morton(keys[i, 0], keys[i, 1], keys[i, 2])
+    return out
