@@ -81,19 +81,22 @@ def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConf
             vox.update(ok + TREE_MAX_KEY, float(vox.hit))  # one hit per voxel and keyframe
         if progress is not None:
             progress(k + 1, len(keyframes))
-    pruned = prune_octree(vox)
+    pruned = prune_octree(vox, release=not keep_log_odds)
     return OctoMap(vox if keep_log_odds else None, pruned, res)
 
 
 def _voxels_for(world: np.ndarray, origins: np.ndarray, label: np.ndarray, cfg: OctoMapConfig) -> VoxelLogOdds:
     """An empty :class:`VoxelLogOdds` whose key box holds every ray and endpoint of ``world`` from ``origins``,
-    with OctoMap's float32 log-odds of ``cfg``."""
+    with OctoMap's float32 log-odds of ``cfg``. The box is that of all the points (dropped ones too: a box is
+    only an allocation bound) from their coordinate extremes, so no per-point key array is made."""
     res = float(cfg.resolution_m)
-    used = world[label != POINT_DROP]
-    pts = np.concatenate([used, origins]) if len(used) else np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+    ext = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+    if len(world):
+        ext = np.concatenate([ext, world.min(axis=0)[None], world.max(axis=0)[None]])
     f32 = lambda p: float(np.float32(_logit(p)))  # noqa: E731 OctoMap stores log-odds as float
     probe = VoxelLogOdds(res, [0, 0, 0], [0, 0, 0], 0, 0, 0, 0, capacity=1)
-    keys = np.concatenate([probe.keys_of(pts), np.floor(pts / res).astype(np.int64) + TREE_MAX_KEY])
+    # floor is monotonic: the keys of the extremes bound every point's key (float32 as OctoMap, float64 as numpy)
+    keys = np.concatenate([probe.keys_of(ext), np.floor(ext / res).astype(np.int64) + TREE_MAX_KEY])
     lo, hi = keys.min(axis=0) - 1, keys.max(axis=0) + 1
     return VoxelLogOdds(res, lo, hi, f32(cfg.prob_hit), f32(cfg.prob_miss), f32(cfg.clamping_min),
                         f32(cfg.clamping_max))

@@ -157,7 +157,7 @@ def _in_boxes(keys, size, lo, hi, order, sorted_x, group, out):
 
 @dataclass
 class PrunedOctree:
-    """The pruned maximum-likelihood octree: its leaves (base keys (L, 3) int64, depth (L,) int8 1..16,
+    """The pruned maximum-likelihood octree: its leaves (base keys (L, 3) int32, depth (L,) int8 1..16,
     occupied (L,) bool), inner nodes in depth-first order (``inner_code`` (I, 2) uint8), resolution (m)."""
 
     resolution: float
@@ -180,13 +180,13 @@ class PrunedOctree:
         return head + np.ascontiguousarray(self.inner_code).tobytes()
 
     def leaf_size_keys(self) -> np.ndarray:
-        return np.left_shift(1, 16 - self.leaf_depth.astype(np.int64))
+        return np.left_shift(np.int32(1), 16 - self.leaf_depth.astype(np.int32))
 
     def centres(self, sel: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(leaf centres (L, 3) world m, edge lengths (L,) m) of all leaves or ``sel`` (bool or index): OctoMap's
         keyToCoord at each leaf's depth, rounded to float32 as its iterators' ``getCoordinate`` (a point3d)."""
         key, depth = (self.leaf_key, self.leaf_depth) if sel is None else (self.leaf_key[sel], self.leaf_depth[sel])
-        shift = (16 - depth.astype(np.int64))[:, None]
+        shift = (16 - depth.astype(np.int32))[:, None]
         q = (key - TREE_MAX_KEY) >> shift  # floor division by the power-of-two node size
         size = self.resolution * np.left_shift(1, shift[:, 0]).astype(np.float64)
         return ((q + 0.5) * size[:, None]).astype(np.float32).astype(np.float64), size
@@ -226,8 +226,9 @@ class PrunedOctree:
         atomic_write_bytes(Path(path), self.to_bt())
 
 
-def prune_octree(voxels: VoxelLogOdds) -> PrunedOctree:
-    """The maximum-likelihood pruned octree of every observed voxel of ``voxels``."""
+def prune_octree(voxels: VoxelLogOdds, release: bool = False) -> PrunedOctree:
+    """The maximum-likelihood pruned octree of every observed voxel of ``voxels``; ``release`` frees their log-odds
+    as soon as the bricks are pruned (the tree is then the only copy)."""
     bkey, cells = voxels.brick_arrays()
     nb = len(bkey)
     root_type = np.zeros(nb, np.int8)
@@ -235,9 +236,12 @@ def prune_octree(voxels: VoxelLogOdds) -> PrunedOctree:
     n_inner, n_leaf = _prune_bricks(bkey, cells, False, e1, e2, np.zeros((0, 3), np.int64), np.zeros(0, np.int8),
                                     np.zeros(0, np.bool_), root_type)
     inner_key, inner_code = np.zeros(n_inner, np.int64), np.zeros((n_inner, 2), np.uint8)
-    leaf_key, leaf_depth = np.zeros((n_leaf, 3), np.int64), np.zeros(n_leaf, np.int8)
+    leaf_key, leaf_depth = np.zeros((n_leaf, 3), np.int32), np.zeros(n_leaf, np.int8)
     leaf_occ = np.zeros(n_leaf, np.bool_)
     _prune_bricks(bkey, cells, True, inner_key, inner_code, leaf_key, leaf_depth, leaf_occ, root_type)
+    del cells
+    if release:
+        voxels.release()
     ik, ic, lk, ld, lo = [inner_key], [inner_code], [leaf_key], [leaf_depth], [leaf_occ]
     # depth-13 nodes (the bricks) upward to the root, vectorised per depth
     keys, types = bkey.copy(), root_type.astype(np.int8)
@@ -261,7 +265,7 @@ def prune_octree(voxels: VoxelLogOdds) -> PrunedOctree:
         # children of inner (non-collapsed) parents: leaves are final, all get a code in their parent's word
         keep = ~collapse[inv]
         fin = keep & is_leaf
-        lk.append(keys[fin]), ld.append(np.full(int(fin.sum()), p + 1, np.int8)), lo.append(types[fin] == _OCC)
+        lk.append(keys[fin].astype(np.int32)), ld.append(np.full(int(fin.sum()), p + 1, np.int8)), lo.append(types[fin] == _OCC)
         inner = ~collapse
         codes = np.zeros((n, 8), np.uint8)
         codes[inv[keep], child[keep]] = _CODE[types[keep]]

@@ -273,5 +273,10 @@ class VoxelLogOdds:
         n = self.bricks
         return self.bkey[:n], self.cells[:n]
 
+    def release(self) -> None:
+        """Free the voxel arrays (the object can no longer be read or updated)."""
+        self.cells = np.zeros((0, 512, 2), dtype=np.float32)
+        self.bkey = self.bkey[: self.bricks].copy()
+
     def nbytes(self) -> int:
         return int(self.cells.nbytes + self.bkey.nbytes + self.bidx.nbytes)
