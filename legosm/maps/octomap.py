@@ -40,7 +40,7 @@ import numpy as np
 from legosm.config import OctoMapConfig
 from legosm.errors import FormatError
 from legosm.maps.octree_bt import PrunedOctree, prune_octree
-from legosm.maps.voxel_logodds import TREE_MAX_KEY, VoxelLogOdds, _offset
+from legosm.maps.voxel_logodds import TREE_MAX_KEY, VoxelLogOdds, _offset, octomap_keys
 
 __all__ = ["POINT_DROP", "POINT_GROUND", "POINT_OBSTACLE", "build_octomap", "OctoMap", "OctreeLeaves", "octree_leaves",
            "serialise_bt", "read_bt"]
@@ -59,7 +59,7 @@ def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConf
     world = keyframes.world_points() if world is None else world
     origins = keyframes.origins
     res = float(cfg.resolution_m)
-    vox = _voxels_for(world, origins, label, cfg)
+    vox = _voxels_for(world, origins, cfg)
     to_miss = np.float32(_logit(cfg.prob_miss) - _logit(cfg.prob_hit))  # as pyoctomap's updateNodes casts it
     for k in range(len(keyframes)):
         a, b = keyframes.offsets[k], keyframes.offsets[k + 1]
@@ -85,7 +85,7 @@ def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConf
     return OctoMap(vox if keep_log_odds else None, pruned, res)
 
 
-def _voxels_for(world: np.ndarray, origins: np.ndarray, label: np.ndarray, cfg: OctoMapConfig) -> VoxelLogOdds:
+def _voxels_for(world: np.ndarray, origins: np.ndarray, cfg: OctoMapConfig) -> VoxelLogOdds:
     """An empty :class:`VoxelLogOdds` whose key box holds every ray and endpoint of ``world`` from ``origins``,
     with OctoMap's float32 log-odds of ``cfg``. The box is that of all the points (dropped ones too: a box is
     only an allocation bound) from their coordinate extremes, so no per-point key array is made."""
@@ -94,9 +94,8 @@ def _voxels_for(world: np.ndarray, origins: np.ndarray, label: np.ndarray, cfg: 
     if len(world):
         ext = np.concatenate([ext, world.min(axis=0)[None], world.max(axis=0)[None]])
     f32 = lambda p: float(np.float32(_logit(p)))  # noqa: E731 OctoMap stores log-odds as float
-    probe = VoxelLogOdds(res, [0, 0, 0], [0, 0, 0], 0, 0, 0, 0, capacity=1)
     # floor is monotonic: the keys of the extremes bound every point's key (float32 as OctoMap, float64 as numpy)
-    keys = np.concatenate([probe.keys_of(ext), np.floor(ext / res).astype(np.int64) + TREE_MAX_KEY])
+    keys = np.concatenate([octomap_keys(ext, res), np.floor(ext / res).astype(np.int64) + TREE_MAX_KEY])
     lo, hi = keys.min(axis=0) - 1, keys.max(axis=0) + 1
     return VoxelLogOdds(res, lo, hi, f32(cfg.prob_hit), f32(cfg.prob_miss), f32(cfg.clamping_min),
                         f32(cfg.clamping_max))

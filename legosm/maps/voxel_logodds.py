@@ -23,7 +23,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["VoxelLogOdds", "TREE_MAX_KEY"]
+__all__ = ["VoxelLogOdds", "TREE_MAX_KEY", "octomap_keys"]
 
 TREE_MAX_KEY = 32768  # OctoMap's tree_max_val at depth 16
 _BRICK = 8
@@ -190,6 +190,12 @@ def _update_keys(keys, u, stamp, cmin, cmax, kmin, bidx, bkey, cells, nb, start_
     return len(keys)
 
 
+def octomap_keys(xyz: np.ndarray, resolution: float) -> np.ndarray:
+    """OctoMap keys (N, 3) int64 of points (N, 3) metres, made float32 first as OctoMap's point3d."""
+    c = np.asarray(xyz, dtype=np.float32).astype(np.float64)
+    return np.floor((1.0 / float(resolution)) * c).astype(np.int64) + TREE_MAX_KEY
+
+
 class VoxelLogOdds:
     """Sparse voxel log-odds over a fixed key box (OctoMap keys ``lo`` .. ``hi`` inclusive, (3,) int64).
 
@@ -259,9 +265,8 @@ class VoxelLogOdds:
             raise AssertionError(f"{int(self.outside[0])} voxel visits outside the key box")
 
     def keys_of(self, xyz: np.ndarray) -> np.ndarray:
-        """OctoMap keys (N, 3) int64 of float32 coordinates."""
-        c = np.asarray(xyz, dtype=np.float32).astype(np.float64)
-        return np.floor(self.rfac * c).astype(np.int64) + TREE_MAX_KEY
+        """OctoMap keys (N, 3) int64 of the points ``xyz`` (see :func:`octomap_keys`)."""
+        return octomap_keys(xyz, self.resolution)
 
     @property
     def bricks(self) -> int:
