@@ -25,7 +25,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
-import yaml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,7 +42,7 @@ def parse_seeds(text: str) -> list[int]:
 
 def overrides(sets: list[str]) -> dict:
     """``--set`` items as a nested override tree, map products off (trajectory accuracy only)."""
-    from sim.cli import set_overrides
+    from sim.bench.cli import set_overrides
 
     tree = set_overrides(sets)
     tree.setdefault("maps", {}).setdefault("enabled", False)
@@ -51,8 +50,8 @@ def overrides(sets: list[str]) -> dict:
 
 
 def sequence(name: str, seed: int) -> Path:
-    from sim.scenario import load_scenario
-    from sim.simulator import simulate_once
+    from sim.bench.scenario import load_scenario
+    from sim.bench.simulate import simulate_once
 
     out = ROOT / "runs" / "seq" / f"{name}_s{seed}"
     if not (out / "sequence.yaml").is_file():
@@ -64,10 +63,10 @@ def sequence(name: str, seed: int) -> Path:
 def one(job) -> dict:
     name, seed, tree, peers = job
     from legosm.config import LegoSMConfig
-    from legosm.io.sequence import SequenceReader
-    from legosm.metrics.trajectory import ate
     from legosm.io.loops import read_loops_csv
+    from legosm.io.sequence import SequenceReader
     from legosm.metrics.loops import loop_errors
+    from legosm.metrics.trajectory import ate
     from legosm.runner import run_slam
 
     seq = SequenceReader(sequence(name, seed))
@@ -85,7 +84,7 @@ def one(job) -> dict:
            "loops_false": int(np.count_nonzero((err_m > 0.5) | (err_deg > 2.0)))}
     row["ate_pct"] = 100 * row["ate_m"] / Lg
     if peers:
-        from sim.peers import run_peer
+        from sim.bench.peers import run_peer
 
         for pname in peers:
             traj, _ = run_peer(pname, seq, gt.poses[0])

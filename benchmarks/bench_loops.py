@@ -28,8 +28,8 @@ DEFAULT = "loop_corridor_revisit,loop_corridor_lap_degraded,loop_corridor,parkin
 
 
 def _sequence(name: str, seed: int) -> Path:
-    from sim.scenario import load_scenario
-    from sim.simulator import simulate_once
+    from sim.bench.scenario import load_scenario
+    from sim.bench.simulate import simulate_once
 
     return simulate_once(load_scenario(ROOT / "scenarios" / f"{name}.yaml", {"seed": seed}),
                          OUT / f"{name}-seed{seed}" / "sequence")
@@ -44,7 +44,7 @@ def run_one(job) -> dict:
     from legosm.metrics.loops import score_loops
     from legosm.metrics.trajectory import ate, end_drift, end_drift_components, rpe
     from legosm.runner import run_slam
-    from sim.truth import true_loop_pairs
+    from sim.truth.loops import true_loop_pairs
 
     seq = SequenceReader(_sequence(name, seed))
     out = OUT / f"{name}-seed{seed}" / method

@@ -6,7 +6,7 @@ Run: ``.venv/bin/python benchmarks/bench_maps.py [--scenarios narrow_corridor_sh
 Every scenario x seed is simulated once into ``runs/bench-maps/<scenario>-seed<k>/sequence``, then
 ``legosm slam`` runs on it with the scenario's loop method and the first true pose as the initial pose
 (the map is then in the world frame the truth grid uses). The map is scored after the trajectory's
-SE(3) alignment (as ATE; ``sim.map_scoring.score_run``), and also as built (anchored at the start:
+SE(3) alignment (as ATE; ``sim.truth.map_scoring.score_run``), and also as built (anchored at the start:
 the "start" columns). Prints per run: grid IoU / precision / recall / F1 against the truth grid of
 the same height band, ghost cells and static-obstacle recall (``--variants``: also with SOR and
 free-space clearing switched off), the Table 4 dimensions of the corridor and obstacles, the Table 5
@@ -34,9 +34,9 @@ def run_one(job) -> dict:
     from legosm.io.sequence import SequenceReader
     from legosm.metrics.trajectory import ate
     from legosm.runner import run_slam
-    from sim.map_scoring import VARIANTS, map_truth, score_run, storage_bytes
-    from sim.scenario import load_scenario
-    from sim.simulator import simulate_once
+    from sim.bench.scenario import load_scenario
+    from sim.bench.simulate import simulate_once
+    from sim.truth.map_scoring import VARIANTS, map_truth, score_run, storage_bytes
 
     scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml", {"seed": seed})
     seq = SequenceReader(simulate_once(scenario, OUT / f"{name}-seed{seed}" / "sequence"))

@@ -3,7 +3,7 @@
 Run: ``.venv/bin/python benchmarks/bench_nav.py [--run RUN_DIR] [--steps 20000]``.
 
 ``--run``: a bench run folder (its ``grid.yaml`` and ``truth_grid.yaml``); without it the synthetic
-loop maps of :mod:`sim.envs.demo_maps` (16 x 10 m). Prints one table:
+loop maps of :mod:`sim.nav.demo_maps` (16 x 10 m). Prints one table:
 
 * single env, ``gymnasium.make`` (with its TimeLimit / order / passive-checker wrappers) and raw, for
   the default observation, with the 64-beam ``scan`` added, and the discrete id. The policy turns
@@ -25,7 +25,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-import sim.envs  # noqa: F401
+import sim.nav  # noqa: F401
 
 
 def _single(make, steps: int) -> tuple[float, int]:
@@ -65,14 +65,14 @@ def main() -> None:
         grid, truth = Path(args.run) / "grid.yaml", Path(args.run) / "truth_grid.yaml"
         label = args.run
     else:
-        from sim.envs.demo_maps import write_loop_maps
+        from sim.nav.demo_maps import write_loop_maps
 
         grid, truth = write_loop_maps(Path(tempfile.mkdtemp()) / "demo")
         label = "demo loop maps (16 x 10 m)"
     kw = {"map_yaml": str(grid), "truth_yaml": str(truth)}
     rows = []
 
-    from sim.envs.grid_nav import GridNavEnv
+    from sim.nav.env import GridNavEnv
 
     env = GridNavEnv(**kw)
     env.reset(seed=0)  # numba compile / cache load outside the timings
@@ -96,8 +96,8 @@ def main() -> None:
         rate = _vector("legosm/GridNav-v0", kw, n, mode, vsteps)
         rows.append((f"make_vec {mode}, {n} envs", f"{rate:,.0f} env-steps/s", f"{vsteps} vector steps"))
 
-    from sim.envs.planner import clearance_cost, plan_path, truth_optimum_m
-    from sim.nav import evaluate_baseline
+    from sim.nav.evaluate import evaluate_baseline
+    from sim.nav.planner import clearance_cost, plan_path, truth_optimum_m
 
     maps = env.maps
     extra = clearance_cost(maps)

@@ -16,8 +16,9 @@ import time
 import mujoco
 import numpy as np
 
-from sim.robot import Crawler, CrawlerParams, RouteController, add_crawler, distance_to_polyline
-from sim.world import PHYSICS_TIMESTEP_S
+from sim.physics.control import RouteController, distance_to_polyline
+from sim.physics.robot import Crawler, CrawlerParams, add_crawler
+from sim.physics.world import PHYSICS_TIMESTEP_S
 
 
 def _floor():

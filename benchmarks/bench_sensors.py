@@ -35,7 +35,7 @@ def main() -> int:
     from legosm.lie import se3_exp
     from legosm.pipeline import LegoSM
     from legosm.sensors import SENSOR_PRESETS, sensor_preset
-    from sim.cli import set_overrides
+    from sim.bench.cli import set_overrides
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", default=",".join(SENSOR_PRESETS))

@@ -16,9 +16,9 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from sim.scenario import load_scenario, scenario_from_dict
-from sim.simulator import Simulation
-from sim.world import bundled_world_names, load_world
+from sim.bench.scenario import load_scenario, scenario_from_dict
+from sim.bench.simulate import Simulation
+from sim.physics.world import bundled_world_names, load_world
 
 SCENARIOS = {  # world -> scenario file used for the moving run (else a default route)
     "simple_loop": "scenarios/simple_loop_short.yaml",

@@ -28,8 +28,8 @@ DEFAULT = "loop_corridor_short,mine_roadway_short,parking_garage_short,narrow_co
 
 
 def sequence_for(name: str, out: Path) -> SequenceReader:
-    from sim.scenario import load_scenario
-    from sim.simulator import simulate_once
+    from sim.bench.scenario import load_scenario
+    from sim.bench.simulate import simulate_once
 
     return SequenceReader(simulate_once(load_scenario(ROOT / "scenarios" / f"{name}.yaml"), out / name / "sequence",
                                         progress=True))
@@ -77,7 +77,7 @@ def main() -> None:
                 acc.add_row(*accuracy_row(name, "legosm odometry only", gt, res.odometry, t["scans_per_s"]))
         if not args.no_peer:
             from legosm.errors import LegosmError
-            from sim.peers import run_peer
+            from sim.bench.peers import run_peer
 
             try:
                 traj, sps = run_peer("kiss-icp", seq)

@@ -66,7 +66,7 @@ def measure(name: str, seed: int, peer: bool, maps: bool) -> dict:
         row["maps_stages_s"] = {k: float(v) for k, v in products.timing_s.items()}
     if peer:
         from legosm.errors import LegosmError
-        from sim.peers import run_peer
+        from sim.bench.peers import run_peer
 
         try:
             _, sps = run_peer("kiss-icp", seq)

@@ -10,8 +10,8 @@ import time
 from rich.console import Console
 from rich.table import Table
 
-from sim.truth import object_boxes, truth_grid
-from sim.world import bundled_world_names, compile_static, load_world
+from sim.physics.world import bundled_world_names, compile_static, load_world
+from sim.truth.grid import object_boxes, truth_grid
 
 
 def main() -> None:

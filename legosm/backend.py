@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from legosm.errors import GraphError
+
 from legosm.config import BackendConfig
 from legosm.types import is_se3, se3_inverse
 
@@ -22,9 +24,9 @@ __all__ = ["PoseGraph"]
 def _check_pose(T, name: str) -> np.ndarray:
     T = np.asarray(T, dtype=np.float64)
     if T.shape != (4, 4):
-        raise ValueError(f"{name} must be a (4, 4) pose, got shape {T.shape}")
+        raise GraphError(f"{name} must be a (4, 4) pose, got shape {T.shape}")
     if not is_se3(T, atol=1e-5):
-        raise ValueError(f"{name} is not a proper SE(3) transform (finite, R^T R = I, det R = 1, last row 0 0 0 1)")
+        raise GraphError(f"{name} is not a proper SE(3) transform (finite, R^T R = I, det R = 1, last row 0 0 0 1)")
     return T
 
 
@@ -74,7 +76,7 @@ class PoseGraph:
         g = self._gtsam
         k = int(k)
         if k != self._n_keys:
-            raise ValueError(f"keyframe keys must be consecutive: expected key {self._n_keys}, got {k}")
+            raise GraphError(f"keyframe keys must be consecutive: expected key {self._n_keys}, got {k}")
         T = _check_pose(T_world_k, "T_world_k")
         pose = g.Pose3(T)
         key = g.symbol("x", k)
@@ -101,12 +103,12 @@ class PoseGraph:
         k_from, k_to = int(k_from), int(k_to)
         for name, k in (("k_from", k_from), ("k_to", k_to)):
             if not 0 <= k < self._n_keys:
-                raise ValueError(f"{name}={k} is not a keyframe of the graph (keys 0..{self._n_keys - 1})")
+                raise GraphError(f"{name}={k} is not a keyframe of the graph (keys 0..{self._n_keys - 1})")
         if k_from == k_to:
-            raise ValueError(f"a loop needs two different keyframes, got k_from = k_to = {k_from}")
+            raise GraphError(f"a loop needs two different keyframes, got k_from = k_to = {k_from}")
         variance = float(variance)
         if not (np.isfinite(variance) and variance > 0):
-            raise ValueError(f"loop variance must be finite and > 0, got {variance!r}")
+            raise GraphError(f"loop variance must be finite and > 0, got {variance!r}")
         T = _check_pose(T_from_to, "T_from_to")
         noise = g.noiseModel.Diagonal.Variances(np.full(6, variance))
         if robust is None:

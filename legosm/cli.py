@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from legosm.errors import LegosmError, SequenceError
+from legosm.io.open import DEFAULT_POINTS_TOPIC, open_source, source_kind
 
 __all__ = ["main", "build_parser"]
 
@@ -35,34 +36,17 @@ def _version() -> str:
 
 # ------------------------------------------------------------------ sources
 
-def _source_kind(path: Path) -> str:
-    from legosm.io.rosbag import is_rosbag
-    from legosm.io.sequence import is_sequence
-
-    if is_sequence(path):
-        return "sequence"
-    if path.is_file() and path.suffix.lower() == ".pcap":  # legosm.io.velodyne_packets.is_pcap, without its import
-        return "pcap"
-    if is_rosbag(path):
-        return "rosbag1" if path.is_file() else "rosbag2"
-    if (path / "velodyne").is_dir() and (path / "times.txt").is_file():
-        return "kitti"
-    if not path.exists():
-        raise SequenceError(f"{path}: no such file or folder")
-    raise SequenceError(f"{path}: not a sequence folder (sequence.yaml), ROS bag (.bag file or folder with "
-                      f"metadata.yaml), KITTI folder (velodyne/, times.txt) or Velodyne .pcap file")
-
-
 def _open_source(path: Path, args, nonfinite: str = "error"):
     """(kind, ScanSource) for any supported input; ``nonfinite="keep"`` lets NaN/inf points through.
 
     ``--sensor auto`` infers the geometry from the first scans (:func:`legosm.sensors.infer_sensor`), says what
     it chose on stderr and gives it to the source; ``args.sensor_spec`` holds the spec used (None: the
     source's own)."""
-    kind = _source_kind(path)
+    kind = source_kind(path)
     auto = (getattr(args, "sensor", None) or "").lower() == "auto"
     sensor = None if auto else _sensor(args)
-    src = _open_kind(kind, path, args, sensor, nonfinite)
+    src = open_source(path, sensor=sensor, topic=getattr(args, "topic", None) or DEFAULT_POINTS_TOPIC,
+                      odom_topic=getattr(args, "odom_topic", None), nonfinite=nonfinite, kind=kind)
     if auto and (kind == "sequence" or (kind.startswith("rosbag") and src.sensor is not None)):
         print(f"legosm: --sensor auto: the {kind} describes its sensor: {_describe_sensor(src.sensor)}",
               file=sys.stderr)
@@ -82,25 +66,6 @@ def _open_source(path: Path, args, nonfinite: str = "error"):
         src.sensor = sensor  # every reader looks its sensor up per scan: no second pass over the file
     args.sensor_spec = sensor
     return kind, src
-
-
-def _open_kind(kind: str, path: Path, args, sensor, nonfinite: str):
-    if kind == "sequence":
-        from legosm.io.sequence import SequenceReader
-
-        return SequenceReader(path, nonfinite=nonfinite)
-    if kind == "kitti":
-        from legosm.io.kitti import KittiSequence
-
-        kw = {"nonfinite": nonfinite} if sensor is None else {"sensor": sensor, "nonfinite": nonfinite}
-        return KittiSequence(path, **kw)
-    if kind == "pcap":
-        from legosm.io.velodyne_packets import PcapSource
-
-        return PcapSource(path, sensor=sensor)
-    from legosm.io.rosbag import RosbagSource
-
-    return RosbagSource(path, points_topic=args.topic, odom_topic=args.odom_topic, sensor=sensor)
 
 
 def _close(src) -> None:
@@ -123,7 +88,7 @@ def _sensor(args):
 
 
 def _add_source_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--topic", default="/velodyne_points",
+    p.add_argument("--topic", default=DEFAULT_POINTS_TOPIC,
                    help="scan topic of a bag: sensor_msgs/PointCloud2 or raw velodyne_msgs/VelodyneScan packets "
                         "(default: %(default)s)")
     p.add_argument("--odom-topic", default=None,
@@ -273,8 +238,6 @@ def _initial_pose(text: str | None, src):
 def _slam(args) -> int:
     import logging
 
-    from legosm.config import LegoSMConfig, load_config
-    from legosm.runner import run_slam
 
     log = logging.getLogger("legosm")
     handler = logging.StreamHandler(sys.stderr)

@@ -24,8 +24,6 @@ __all__ = [
     "LegoSMConfig", "load_config", "read_overrides",
 ]
 
-PosFloat = Field(gt=0)
-
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)

@@ -11,6 +11,7 @@ __all__ = [
     "TrajectoryError",
     "SequenceError",
     "FormatError",
+    "GraphError",
     "ConfigError",
     "ScenarioError",
     "WorldError",
@@ -47,6 +48,10 @@ class ScenarioError(ConfigError):
     """A scenario file is invalid; the message names the file, line and key."""
 
 
+class GraphError(LegosmError, ValueError):
+    """A pose-graph misuse: a non-SE(3) pose, a key out of order, a bad loop factor (also a ValueError)."""
+
+
 class WorldError(LegosmError):
     """A world cannot be found, loaded or compiled."""
 
@@ -56,7 +61,6 @@ class SimulationError(LegosmError):
 
 
 # Alias in the spelling of the style guide.
-LegoSMError = LegosmError
 
 
 class MapError(LegosmError):

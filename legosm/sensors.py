@@ -14,7 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from legosm.errors import ConfigError
 
-__all__ = ["SensorSpec", "SENSOR_PRESETS", "sensor_preset", "infer_sensor"]
+__all__ = ["SensorSpec", "SENSOR_PRESETS", "sensor_preset", "infer_sensor", "ring_from_elevation"]
 
 
 class SensorSpec(BaseModel):
@@ -202,8 +202,6 @@ def infer_sensor(scans, stamps=None) -> tuple[SensorSpec, str]:
         n = len(el)
         how = f"{n} rings from the elevation histogram"
     # Columns: median azimuth step between neighbouring returns of the best-filled ring.
-    from legosm.io.source import ring_from_elevation  # legosm.io imports this module
-
     ring_of = ring if has_ring else ring_from_elevation(xyz[:, 0], xyz[:, 1], xyz[:, 2], el)
     best = ring_of == int(np.argmax(np.bincount(ring_of, minlength=n)))
     a = np.sort(az[best])
@@ -235,3 +233,18 @@ def infer_sensor(scans, stamps=None) -> tuple[SensorSpec, str]:
                       rotation=rotation)
     return spec, (f"custom ({how}, {el[0]:g}..{el[-1]:g} deg, {columns} columns, {rate:g} Hz, "
                   f"{rotation} spin; no preset matched)")
+
+
+def ring_from_elevation(x, y, z, elevations_deg) -> np.ndarray:
+    """(N,) uint16 ring index of each point: the beam whose elevation is nearest.
+
+    ``x, y, z`` are coordinates in the lidar frame (metres); ``elevations_deg`` are the
+    beam elevations in increasing order (ring 0 = lowest), degrees.
+    """
+    el = np.asarray(elevations_deg, dtype=np.float64)
+    x, y, z = (np.asarray(v, dtype=np.float64) for v in (x, y, z))
+    elev_deg = np.degrees(np.arctan2(z, np.hypot(x, y)))
+    if len(el) == 1:
+        return np.zeros(len(elev_deg), dtype=np.uint16)
+    edges = 0.5 * (el[1:] + el[:-1])
+    return np.searchsorted(edges, elev_deg).astype(np.uint16)

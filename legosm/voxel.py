@@ -41,16 +41,3 @@ def voxel_downsample(xyz: np.ndarray, leaf_m: float, *extra: np.ndarray,
     if not extra:
         return centroids
     return (centroids, *[mean(e) for e in extra])
-
-
-def voxel_subsample(xyz: np.ndarray, leaf_m: float) -> np.ndarray:
-    """(M,) indices of one real point per occupied voxel (the first in input order).
-
-    Unlike centroids, the kept points lie on the sampled surfaces: a voxel straddling a
-    floor-wall junction yields a floor or a wall point, never a point in between.
-    """
-    xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
-    if len(xyz) == 0:
-        return np.zeros(0, dtype=np.int64)
-    _, first = np.unique(voxel_keys(xyz, leaf_m), return_index=True)
-    return np.sort(first)

@@ -1,5 +1,5 @@
 # Speed sweep (issue 18): the route of loop_corridor_short at vehicle speed, default SLAM config.
-# The crawler tops out at 1.5 m/s, so a moving-sensor rig (sim.rig) carries the same LiDAR mount:
+# The crawler tops out at 1.5 m/s, so a moving-sensor rig (sim.physics.rig) carries the same LiDAR mount:
 # 10 m/s on the straight, already moving when the recording starts (as a drive logged mid-way),
 # braking at 3 m/s^2 into the 1 m-radius corner (90 deg/s there), pitch/roll vibration 0.3 deg.
 description: Loop corridor, the short route on a moving-sensor rig at 10 m/s (vehicle speed)

@@ -1,5 +1,5 @@
 # Speed sweep (issue 18): a vehicle-speed drive down the mine's main roadway (the 3 deg grade, arched,
-# repetitive), default SLAM config. A moving-sensor rig (sim.rig) carries the LiDAR at 10 m/s (1 m per
+# repetitive), default SLAM config. A moving-sensor rig (sim.physics.rig) carries the LiDAR at 10 m/s (1 m per
 # 10 Hz sweep; a mine shuttle car drives 2-5 m/s), already moving when the recording starts,
 # braking at 6 m/s^2 to the end of the roadway; pitch follows the floor, vibration 0.3 deg.
 description: Mine main roadway, 150 m on a moving-sensor rig at 10 m/s (vehicle speed)

@@ -9,6 +9,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from sim.physics.groups import COLLIDER_GROUP
+
 GREY = [0.7, 0.7, 0.7, 1.0]
 FLOOR = [0.45, 0.45, 0.45, 1.0]
 
@@ -32,11 +34,18 @@ def new_spec(model_name: str) -> mujoco.MjSpec:
 
 
 # --------------------------------------------------------------------------- meshes
-# Generated meshes are cached in worlds/.cache (git-ignored) keyed by world, part, seed and a
-# hash of the generator parameters, so a world loads fast the second time and the same seed
-# always gives the same bytes.
-CACHE_DIR = Path(__file__).resolve().parent / ".cache"
-COLLIDER_GROUP = 5  # invisible collision proxies: the LiDAR and the truth grid ignore group 5
+# Generated meshes are cached keyed by world, part, seed and a hash of the generator parameters,
+# so a world loads fast the second time and the same seed always gives the same bytes. The cache
+# lives outside the package (an installed package may be read-only): $LEGOSM_CACHE_DIR/worlds,
+# else $XDG_CACHE_HOME/legosm/worlds, else ~/.cache/legosm/worlds.
+def _cache_dir() -> Path:
+    root = os.environ.get("LEGOSM_CACHE_DIR")
+    if not root:
+        root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "legosm"
+    return Path(root) / "worlds"
+
+
+CACHE_DIR = _cache_dir()
 
 
 def cached_mesh(world: str, part: str, seed: int, params: dict, builder):

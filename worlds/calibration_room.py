@@ -6,13 +6,8 @@ in the room, so every range has an exact closed-form truth (``info["interior"]``
 """
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import FLOOR, GREY, add_box, new_spec  # noqa: E402
-
-from sim.world import WorldDescription  # noqa: E402
+from sim.physics.description import WorldDescription
+from worlds._common import FLOOR, GREY, add_box, new_spec
 
 X0, X1, Y0, Y1, Z0, Z1 = -4.0, 6.0, -5.0, 3.0, 0.0, 3.0
 T = 0.1  # wall half thickness

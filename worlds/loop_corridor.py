@@ -58,16 +58,12 @@ counter-clockwise laps (E along the south side, N, W, S), back to the start, 241
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import new_spec  # noqa: E402
-
-from sim.world import WorldDescription  # noqa: E402
+from sim.physics.description import WorldDescription
+from worlds._common import new_spec
 
 NAME = "loop_corridor"
 H = 3.0            # clear height, floor to ceiling

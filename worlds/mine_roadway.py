@@ -68,18 +68,23 @@ frame 0.35, belt 0.05, cables 0.12, cabinets 0.35.
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import add_box, add_collider_box, add_mesh, cached_mesh, new_spec  # noqa: E402
-from _mine_parts import (LatticeNoise, boxes, complement_boxes, cylinders, merge, split_by_x,  # noqa: E402
-                         surface_nets, sweep_section, tube)
-
-from sim.world import WorldDescription  # noqa: E402
+from sim.physics.description import WorldDescription
+from worlds._common import add_box, add_collider_box, add_mesh, cached_mesh, new_spec
+from worlds._mine_parts import (
+    LatticeNoise,
+    boxes,
+    complement_boxes,
+    cylinders,
+    merge,
+    split_by_x,
+    surface_nets,
+    sweep_section,
+    tube,
+)
 
 NAME = "mine_roadway"
 VERSION = 2  # bump when the geometry code changes (part of every mesh cache key)

@@ -26,15 +26,10 @@ World frame, metres.
 """
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import FLOOR, GREY, add_box, new_spec  # noqa: E402
-
-from sim.world import WorldDescription  # noqa: E402
+from sim.physics.description import WorldDescription
+from worlds._common import FLOOR, GREY, add_box, new_spec
 
 LENGTH = 46.803
 WIDTH = 1.822

@@ -64,16 +64,11 @@ Routes (start (-20, -9.25) facing +x):
 """
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import mujoco
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import FLOOR, GREY, add_box, new_spec  # noqa: E402
-
-from sim.world import WorldDescription  # noqa: E402
+from sim.physics.description import WorldDescription
+from worlds._common import FLOOR, GREY, add_box, new_spec
 
 NAME = "parking_garage"
 
@@ -130,7 +125,7 @@ DRAINS = (  # name, (x0, x1, y0, y1) of the channel
 
 # Ramp stub through the west wall, down to the (absent) level B2. It descends rather than
 # rises so that no ground surface is higher than the bumps: the truth grid's height band
-# then stays below the beams, pipes and duct (see sim/truth.py, _mark_surfaces).
+# then stays below the beams, pipes and duct (see sim/truth/grid.py, _mark_surfaces).
 RAMP_Y0, RAMP_Y1 = 6.25, 12.25
 RAMP_X_END = -42.0
 RAMP_PITCH = np.deg2rad(8.0)

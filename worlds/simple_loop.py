@@ -7,15 +7,10 @@ counter-clockwise from (0, -5.75) and returns to its start. World frame, metres.
 """
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import FLOOR, GREY, add_box, new_spec  # noqa: E402
-
-from sim.world import WorldDescription  # noqa: E402
+from sim.physics.description import WorldDescription
+from worlds._common import FLOOR, GREY, add_box, new_spec
 
 H = 3.0
 T = 0.1

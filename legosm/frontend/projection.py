@@ -11,8 +11,7 @@ from numpy.lib.recfunctions import structured_to_unstructured
 
 from legosm.config import ProjectionConfig
 from legosm.errors import ScanError
-from legosm.io.source import ring_from_elevation
-from legosm.sensors import SensorSpec
+from legosm.sensors import SensorSpec, ring_from_elevation
 from legosm.types import validate_scan
 
 __all__ = ["RangeImage", "project", "column_of_azimuth", "rows_of", "decimated"]

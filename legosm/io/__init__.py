@@ -5,8 +5,9 @@ Submodules import lazily heavy dependencies (``rosbags``, ``velodyne_decoder``) 
 from legosm.io.atomic import atomic_dir, atomic_path, atomic_write_bytes, atomic_write_text
 from legosm.io.kitti import KittiSequence, read_kitti_poses, read_kitti_times, write_kitti_poses
 from legosm.io.sequence import SequenceReader, SequenceWriter, write_sequence
-from legosm.io.source import ScanSource, ring_from_elevation
+from legosm.io.source import ScanSource
 from legosm.io.tum import read_tum, write_tum
+from legosm.sensors import ring_from_elevation
 
 __all__ = [
     "atomic_dir", "atomic_path", "atomic_write_bytes", "atomic_write_text",

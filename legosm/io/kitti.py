@@ -14,9 +14,9 @@ import numpy as np
 
 from legosm.errors import FormatError, SequenceError, TrajectoryError
 from legosm.io.atomic import atomic_write_text
-from legosm.io.source import nonfinite_allowed, ring_from_elevation
+from legosm.io.source import nonfinite_allowed
 from legosm.io.tum import _check_stamps, _rows_from_text
-from legosm.sensors import SENSOR_PRESETS, SensorSpec
+from legosm.sensors import SENSOR_PRESETS, SensorSpec, ring_from_elevation
 from legosm.types import SCAN_DTYPE, Trajectory, is_se3, se3_inverse, validate_scan
 
 __all__ = [

@@ -30,12 +30,23 @@ import yaml
 
 from legosm.errors import ConfigError, FormatError, SequenceError, TrajectoryError
 from legosm.io.atomic import atomic_path
-from legosm.io.source import _poses_at, ring_from_elevation
-from legosm.io.velodyne_packets import (VELODYNE_SCAN, new_scan_decoder, register_velodyne_types,
-                                        scan_from_packets, sensor_for_model)
-from legosm.sensors import SensorSpec
-from legosm.types import (SCAN_DTYPE, Trajectory, first_unordered, matrix_from_quat_wxyz, quat_wxyz_from_matrix,
-                          validate_scan)
+from legosm.io.source import poses_at
+from legosm.io.velodyne_packets import (
+    VELODYNE_SCAN,
+    new_scan_decoder,
+    register_velodyne_types,
+    scan_from_packets,
+    sensor_for_model,
+)
+from legosm.sensors import SensorSpec, ring_from_elevation
+from legosm.types import (
+    SCAN_DTYPE,
+    Trajectory,
+    first_unordered,
+    matrix_from_quat_wxyz,
+    quat_wxyz_from_matrix,
+    validate_scan,
+)
 
 __all__ = ["write_rosbag", "RosbagSource", "decode_pointcloud2", "is_rosbag", "bag_topics", "INFO_TOPIC"]
 
@@ -99,7 +110,7 @@ def write_rosbag(source, path, version: int = 2, points_topic: str = "/velodyne_
     stamps = np.asarray(source.stamps, dtype=np.float64)
     if len(stamps) != len(source):
         raise SequenceError(f"{path}: source has {len(source)} scans but {len(stamps)} stamps")
-    gt_poses = None if source.ground_truth is None else _poses_at(source.ground_truth, stamps, str(path))
+    gt_poses = None if source.ground_truth is None else poses_at(source.ground_truth, stamps, str(path))
     ts = _typestore(version)
     T = ts.types
     Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]

@@ -23,7 +23,7 @@ import yaml
 
 from legosm.errors import FormatError, SequenceError, TrajectoryError
 from legosm.io.atomic import atomic_dir
-from legosm.io.source import _poses_at, nonfinite_allowed
+from legosm.io.source import nonfinite_allowed, poses_at
 from legosm.io.tum import _check_stamps, _rows_from_text, format_tum, read_tum
 from legosm.sensors import SensorSpec
 from legosm.types import Trajectory, is_se3, validate_scan
@@ -386,7 +386,7 @@ def write_sequence(source, path, *, sensor: SensorSpec | None = None, overwrite:
                             f"(CLI: --sensor PRESET or auto)")
     stamps = np.asarray(source.stamps, dtype=np.float64)
     gt = source.ground_truth if ground_truth else None
-    poses = None if gt is None else _poses_at(gt, stamps, str(path))
+    poses = None if gt is None else poses_at(gt, stamps, str(path))
     with SequenceWriter(path, sensor, info, overwrite=overwrite) as w:
         for i, scan in zip(range(len(source)), source):  # iterate: one pass over bags
             w.add(scan, stamps[i], None if poses is None else poses[i])

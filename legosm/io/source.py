@@ -12,7 +12,7 @@ import numpy as np
 from legosm.sensors import SensorSpec
 from legosm.types import Trajectory
 
-__all__ = ["ScanSource", "ring_from_elevation", "nonfinite_allowed"]
+__all__ = ["ScanSource", "nonfinite_allowed", "poses_at"]
 
 
 @runtime_checkable
@@ -41,22 +41,7 @@ def nonfinite_allowed(nonfinite: str) -> bool:
     return nonfinite == "keep"
 
 
-def ring_from_elevation(x, y, z, elevations_deg) -> np.ndarray:
-    """(N,) uint16 ring index of each point: the beam whose elevation is nearest.
-
-    ``x, y, z`` are coordinates in the lidar frame (metres); ``elevations_deg`` are the
-    beam elevations in increasing order (ring 0 = lowest), degrees.
-    """
-    el = np.asarray(elevations_deg, dtype=np.float64)
-    x, y, z = (np.asarray(v, dtype=np.float64) for v in (x, y, z))
-    elev_deg = np.degrees(np.arctan2(z, np.hypot(x, y)))
-    if len(el) == 1:
-        return np.zeros(len(elev_deg), dtype=np.uint16)
-    edges = 0.5 * (el[1:] + el[:-1])
-    return np.searchsorted(edges, elev_deg).astype(np.uint16)
-
-
-def _poses_at(gt: Trajectory, stamps: np.ndarray, what: str, atol: float = 1e-6) -> np.ndarray:
+def poses_at(gt: Trajectory, stamps: np.ndarray, what: str, atol: float = 1e-6) -> np.ndarray:
     """(N, 4, 4) poses of ``gt`` at ``stamps``: its own poses when the stamps match, else
     interpolated; raises when the stamps leave the trajectory's time span."""
     from legosm.errors import SequenceError

@@ -10,40 +10,17 @@ alignment); both pass the same check, :func:`legosm.loops.icp.icp_verify`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol, Sequence, runtime_checkable
+from typing import TYPE_CHECKING
 
-import numpy as np
+from legosm.errors import ConfigError
+from legosm.loops.closure import LoopClosure, LoopDetector
+from legosm.loops.euclidean import EuclideanLoopDetector
+from legosm.loops.icp import pcl_fitness
 
 if TYPE_CHECKING:
     from legosm.config import LoopConfig
-    from legosm.types import Keyframe
 
 __all__ = ["LoopClosure", "LoopDetector", "make_detectors", "EuclideanLoopDetector", "pcl_fitness"]
-
-
-@dataclass(frozen=True)
-class LoopClosure:
-    """An accepted loop closure between the newest keyframe and an older place."""
-
-    query: int  # keyframe id of the newest keyframe
-    match: int  # keyframe id of the older place
-    T_query_match: np.ndarray  # (4, 4) measured relative pose T_world_query^-1 T_world_match, after correction
-    fitness_m2: float  # PCL-style fitness: mean squared NN distance of the aligned source, m^2
-    score: float  # method-specific score (euclidean: candidate distance before ICP, m)
-    method: str  # 'euclidean' or 'segmatch'
-
-
-@runtime_checkable
-class LoopDetector(Protocol):
-    """Finds at most one loop closure for the newest keyframe, ``keyframes[-1]``.
-
-    ``keyframes[i]`` is keyframe id i, with its current pose estimate T_world_lidar.
-    """
-
-    method: str
-
-    def detect(self, keyframes: Sequence[Keyframe]) -> LoopClosure | None: ...
 
 
 def make_detectors(cfg: LoopConfig) -> list[LoopDetector]:
@@ -56,16 +33,11 @@ def make_detectors(cfg: LoopConfig) -> list[LoopDetector]:
         return []
     out: list[LoopDetector] = []
     if cfg.method in ("segmatch", "both"):
-        from legosm.loops.segmatch import SegMatchLoopDetector
+        from legosm.loops.segmatch import SegMatchLoopDetector  # lazily: its model and sklearn load only when used
 
         out.append(SegMatchLoopDetector(cfg.segmatch, cfg.euclidean))
     if cfg.method in ("euclidean", "both"):
         out.append(EuclideanLoopDetector(cfg.euclidean))
     if not out:
-        raise ValueError(f"unknown loop method {cfg.method!r}; valid: 'none', 'euclidean', 'segmatch', 'both'")
+        raise ConfigError(f"unknown loop method {cfg.method!r}; valid: 'none', 'euclidean', 'segmatch', 'both'")
     return out
-
-
-# At the bottom: euclidean.py imports LoopClosure from this (then partly initialised) package.
-from legosm.loops.euclidean import EuclideanLoopDetector  # noqa: E402
-from legosm.loops.icp import pcl_fitness  # noqa: E402

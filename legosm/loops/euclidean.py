@@ -11,7 +11,7 @@ from typing import Sequence
 import numpy as np
 
 from legosm.config import EuclideanLoopConfig
-from legosm.loops import LoopClosure
+from legosm.loops.closure import LoopClosure
 from legosm.loops.icp import icp_verify
 from legosm.types import Keyframe
 

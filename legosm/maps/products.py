@@ -22,13 +22,12 @@ import numpy as np
 
 from legosm.config import MapsConfig
 from legosm.errors import MapError
+from legosm.io.atomic import atomic_write_bytes
 from legosm.io.mapserver import OccupancyGrid, write_map_server
 from legosm.io.pcd import write_pcd
 from legosm.maps.grid import FloorMap, band_boxes, floor_map, project_grid
 from legosm.maps.ground_plane import fit_ground
-from legosm.io.atomic import atomic_write_bytes
-from legosm.maps.octomap import (POINT_DROP, POINT_GROUND, POINT_OBSTACLE, build_octomap, octree_leaves,
-                                 serialise_bt)
+from legosm.maps.octomap import POINT_DROP, POINT_GROUND, POINT_OBSTACLE, build_octomap, octree_leaves, serialise_bt
 from legosm.maps.outliers import sor_inliers
 from legosm.maps.pointcloud import MapKeyframes, global_map
 

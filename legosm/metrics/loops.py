@@ -8,7 +8,7 @@ distance, because the constraint is what the pose graph believes.
 
 **Recall** is counted per revisit window, not per scan: loop detection runs at most once a second
 and one closure per revisit is what corrects the drift. The scans that have a truth loop partner
-(``revisit_scans``, e.g. ``sim.truth`` loop pairs: < 3 m and > 30 s apart) are cut into windows of
+(``revisit_scans``, e.g. ``sim.truth.grid`` loop pairs: < 3 m and > 30 s apart) are cut into windows of
 ``window_m`` metres of truth travel (a new window also starts at every gap in the revisit); recall
 is the share of windows in which at least one true loop has its query scan.
 """

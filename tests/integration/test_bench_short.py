@@ -31,7 +31,7 @@ ARCH6_KEYS = ("ate_rmse_m ate_mean_m ate_max_m ate_std_m ate_rmse_unaligned_m rp
 
 
 def _bench(tmp_path_factory, name, seed=None):
-    from sim.bench import run_bench
+    from sim.bench.run import run_bench
 
     out = tmp_path_factory.mktemp(f"{name}{seed if seed is not None else ''}") / "run"
     return run_bench(ROOT / "scenarios" / f"{name}.yaml", out, progress=False, seed=seed)
@@ -155,7 +155,7 @@ def test_pedestrian_leaves_no_ghost_and_static_obstacles_stay(corridor):
     from legosm.io.sequence import SequenceReader
     from legosm.io.tum import read_tum
     from legosm.maps import MapKeyframes
-    from sim.map_scoring import aligned_keyframes, map_truth, score_map_variants
+    from sim.truth.map_scoring import aligned_keyframes, map_truth, score_map_variants
 
     m, out = corridor.metrics, corridor.out
     summary = {k: m[k] for k in ("ate_rmse_m", "grid_iou", "grid_precision", "grid_recall", "dynamic_ghost_cells",
@@ -222,7 +222,7 @@ def test_astar_reaches_goals_on_the_built_loop_corridor(loop):
 @pytest.mark.xdist_group("bench_narrow_corridor_short")
 def test_mujoco_crawler_drives_plans_made_on_the_built_grid(corridor):
     """Closed loop: plans on the built grid, driven by the physics crawler in the real world, without contact."""
-    from sim.nav import closed_loop
+    from sim.nav.evaluate import closed_loop
 
     drives = closed_loop(corridor.out, episodes=3, seed=0)
     for d in drives:

@@ -26,9 +26,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="module")
 def lap(tmp_path_factory):
-    from sim.scenario import load_scenario
-    from sim.simulator import simulate
-    from sim.truth import true_loop_pairs
+    from sim.bench.scenario import load_scenario
+    from sim.bench.simulate import simulate
+    from sim.truth.loops import true_loop_pairs
 
     out = tmp_path_factory.mktemp("revisit")
     simulate(load_scenario(ROOT / "scenarios" / "loop_corridor_revisit.yaml"), out / "sequence", progress=False)

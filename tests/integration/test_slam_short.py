@@ -34,8 +34,8 @@ CASES = {
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_lego_loam_tracks_a_short_bench_sequence(name, tmp_path):
-    from sim.scenario import load_scenario
-    from sim.simulator import simulate
+    from sim.bench.scenario import load_scenario
+    from sim.bench.simulate import simulate
 
     bound = CASES[name]
     seq_dir = tmp_path / "sequence"

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
+from legosm.errors import GraphError
 from scipy.spatial.transform import Rotation
 
 from legosm.backend import PoseGraph
@@ -158,23 +160,23 @@ def test_cauchy_kernel_shrugs_off_a_wrong_loop():
 
 def test_keys_must_be_consecutive_and_inputs_valid():
     pg = PoseGraph()
-    with pytest.raises(ValueError, match="consecutive"):
+    with pytest.raises(GraphError, match="consecutive"):
         pg.add_keyframe(1, np.eye(4))
     pg.add_keyframe(0, np.eye(4))
-    with pytest.raises(ValueError, match="consecutive"):
+    with pytest.raises(GraphError, match="consecutive"):
         pg.add_keyframe(0, np.eye(4))
-    with pytest.raises(ValueError, match="consecutive"):
+    with pytest.raises(GraphError, match="consecutive"):
         pg.add_keyframe(2, np.eye(4))
-    with pytest.raises(ValueError, match="SE\\(3\\)"):
+    with pytest.raises(GraphError, match="SE\\(3\\)"):
         pg.add_keyframe(1, np.full((4, 4), np.nan))
-    with pytest.raises(ValueError, match="\\(4, 4\\)"):
+    with pytest.raises(GraphError, match="\\(4, 4\\)"):
         pg.add_keyframe(1, np.eye(3))
     pg.add_keyframe(1, se3(None, [1.0, 0, 0]))
-    with pytest.raises(ValueError, match="not a keyframe"):
+    with pytest.raises(GraphError, match="not a keyframe"):
         pg.add_loop(1, 2, np.eye(4), 0.1)
-    with pytest.raises(ValueError, match="different"):
+    with pytest.raises(GraphError, match="different"):
         pg.add_loop(1, 1, np.eye(4), 0.1)
-    with pytest.raises(ValueError, match="variance"):
+    with pytest.raises(GraphError, match="variance"):
         pg.add_loop(1, 0, np.eye(4), 0.0)
     assert len(pg) == 2 and pg.n_factors == 2 and pg.n_loops == 0
     assert pg.update() is False

@@ -10,7 +10,7 @@ from legosm.frontend import extract_features, ground_rows_for, mark_ground, proj
 from legosm.lie import se3_exp, se3_log
 from legosm.mapping import LocalMap, ScanToMapMatcher, keyframe_due
 from legosm.sensors import sensor_preset
-from legosm.types import Keyframe, transform_points
+from legosm.types import Keyframe
 from legosm.voxel import voxel_downsample
 
 _spec = importlib.util.spec_from_file_location("synthetic", Path(__file__).parent / "synthetic.py")

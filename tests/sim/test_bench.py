@@ -5,9 +5,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sim.bench import check_expect
-from sim.cli import main
-from sim.scenario import Threshold
+from sim.bench.cli import main
+from sim.bench.run import check_expect
+from sim.bench.scenario import Threshold
 
 # The static crawler in the calibration room, 1.5 s: every phase of a bench run in a few seconds.
 TINY = {"description": "tiny bench check", "world": "calibration_room", "seed": 0, "duration_s": 1.5,
@@ -97,8 +97,8 @@ def test_view_needs_a_recording(tmp_path, capsys):
 
 
 def test_report_shows_missing_values_as_dashes():
-    from sim.bench import report_md
-    from sim.scenario import scenario_from_dict
+    from sim.bench.run import report_md
+    from sim.bench.scenario import scenario_from_dict
 
     sc = scenario_from_dict({**TINY, "expect": {"grid_iou": {"min": 0.5}}})
     m = {"scans": 10, "sim_seconds": 1.0, "ate_rmse_m": 0.01, "grid_iou": None, "grid_iou_as_built": None,
@@ -138,7 +138,7 @@ def test_regress_baseline_fails_a_worse_config_naming_the_metric(tmp_path, capsy
 
 
 def test_compare_baseline_tolerance_is_spread_or_margin():
-    from sim.regress import compare_baseline
+    from sim.bench.regress import compare_baseline
 
     def doc(metric, vals):
         return {"scenarios": {"s": {"metrics": {metric: {"median": sorted(vals)[len(vals) // 2],

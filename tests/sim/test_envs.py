@@ -1,5 +1,5 @@
-"""The grid-navigation env (sim.envs), its planner and the `legosm-bench nav` command, on synthetic map
-pairs (sim.envs.demo_maps) whose truth is known exactly."""
+"""The grid-navigation env (sim.nav), its planner and the `legosm-bench nav` command, on synthetic map
+pairs (sim.nav.demo_maps) whose truth is known exactly."""
 from __future__ import annotations
 
 import math
@@ -10,17 +10,17 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import sim.envs  # noqa: F401  (registers the ids)
-from legosm.errors import FormatError
+import sim.nav  # noqa: F401  (registers the ids)
+from legosm.errors import ConfigError, FormatError
 from legosm.io.mapserver import FREE, OCCUPIED, OccupancyGrid, read_map_server, write_map_server
-from sim.cli import main as bench_main
-from sim.envs import ENV_IDS
-from sim.envs.demo_maps import TOP_LEFT, TOP_RIGHT, write_loop_maps
-from sim.envs.grid_nav import DISCRETE_ACTIONS, DT_S, GridNavEnv
-from sim.envs.nav_maps import CRAWLER_FOOTPRINT_M, component_labels, load_nav_maps
-from sim.envs.planner import AStarPursuit, plan_path, truth_optimum_m
-from sim.nav import evaluate_baseline
-from sim.robot import CrawlerParams
+from sim.bench.cli import main as bench_main
+from sim.nav import ENV_IDS
+from sim.nav.demo_maps import TOP_LEFT, TOP_RIGHT, write_loop_maps
+from sim.nav.env import DISCRETE_ACTIONS, DT_S, GridNavEnv
+from sim.nav.evaluate import evaluate_baseline
+from sim.nav.maps import CRAWLER_FOOTPRINT_M, component_labels, load_nav_maps
+from sim.nav.planner import AStarPursuit, plan_path, truth_optimum_m
+from sim.physics.robot import CrawlerParams
 
 
 @pytest.fixture(scope="module")
@@ -335,13 +335,13 @@ def test_bad_input_gives_clear_errors(tmp_path, clean):
     coarse.write_text(f"image: {truth.with_suffix('.pgm')}\nresolution: 0.1\norigin: [-0.5, -0.5, 0]\n")
     with pytest.raises(FormatError, match="coarse.yaml: field 'resolution' is 0.1 m"):
         GridNavEnv(map_yaml=built, truth_yaml=coarse)
-    with pytest.raises(FormatError, match="observation must name some of"):
+    with pytest.raises(ConfigError, match="observation must name some of"):
         GridNavEnv(map_yaml=built, observation=("patch", "lidar"))
-    with pytest.raises(FormatError, match="footprint_m"):
+    with pytest.raises(ConfigError, match="footprint_m"):
         GridNavEnv(map_yaml=built, footprint_m=(1.0, -1.0))
     with pytest.raises(FormatError, match="the robot fits nowhere"):
         GridNavEnv(map_yaml=built, footprint_m=(6.0, 5.0))
-    with pytest.raises(FormatError, match="map_yaml"):
+    with pytest.raises(ConfigError, match="map_yaml"):
         GridNavEnv()
     env = GridNavEnv(map_yaml=built)
     with pytest.raises(ValueError, match="'start'.*off the map"):

@@ -6,8 +6,8 @@ import pytest
 from scipy.stats import truncnorm
 
 from legosm.types import scan_xyz, transform_points
-from sim.scenario import scenario_from_dict
-from sim.simulator import Simulation
+from sim.bench.scenario import scenario_from_dict
+from sim.bench.simulate import Simulation
 
 ROOM = dict(x0=-4.0, x1=6.0, y0=-5.0, y1=3.0, z0=0.0, z1=3.0)  # worlds/calibration_room.py
 
@@ -164,7 +164,7 @@ def test_analytic_primitives_equal_mujoco_rays():
     """The pedestrians' exact ray-primitive code agrees with MuJoCo's own ray casting."""
     import mujoco
 
-    from sim.lidar import ray_primitive_distance
+    from sim.sensor.lidar import ray_primitive_distance
 
     xml = """<mujoco><worldbody>
       <body pos="2 0.3 1.2" quat="0.9 0.1 0.3 0.2"><geom type="ellipsoid" size="0.13 0.21 0.3"/></body>

@@ -13,7 +13,7 @@ from legosm.io.mapserver import FREE, OCCUPIED, OccupancyGrid
 from legosm.io.sequence import SequenceReader, SequenceWriter
 from legosm.sensors import sensor_preset
 from legosm.types import Trajectory, make_scan
-from sim.recording import RRD_NAME, entity_paths, open_viewer, resolve_rrd, write_recording
+from sim.bench.recording import RRD_NAME, entity_paths, open_viewer, resolve_rrd, write_recording
 
 N_SCANS, N_POINTS = 5, 300
 

@@ -8,7 +8,7 @@ from matplotlib.image import imread
 from legosm.io.loops import LoopRecords
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from legosm.types import Trajectory
-from sim.report_figures import CATEGORIES, grid_categories, plot_errors, plot_grid, plot_trajectory
+from sim.bench.report import CATEGORIES, grid_categories, plot_errors, plot_grid, plot_trajectory
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 CODE = {key: code for code, key, _, _ in CATEGORIES}
@@ -120,7 +120,7 @@ def test_grid_categories_tolerance_zero_and_no_masks():
 
 
 def test_plot_grid_colours_present(tmp_path):
-    from sim.report_figures import _PALETTE
+    from sim.bench.report import _PALETTE
 
     built, truth, visible, dynamic = _pair()
     out = plot_grid(tmp_path / "grid.png", built, truth, visible, dynamic)

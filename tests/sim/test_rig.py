@@ -9,8 +9,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from legosm.errors import ScenarioError
-from sim.rig import RigMotion
-from sim.scenario import load_scenario, scenario_from_dict
+from sim.bench.scenario import load_scenario, scenario_from_dict
+from sim.physics.rig import RigMotion
 
 ROOT = Path(__file__).resolve().parents[2]
 ROUTE = [[0.0, -11.35], [18.85, -11.35], [18.85, 8.0]]
@@ -62,7 +62,7 @@ def test_scenario_speed_limits_by_kind():
 
 
 def test_rig_scenario_records_vehicle_speed_scans():
-    from sim.simulator import Simulation
+    from sim.bench.simulate import Simulation
 
     sc = load_scenario(ROOT / "scenarios" / "loop_corridor_short_vehicle.yaml", {"duration_s": 0.5})
     poses = []

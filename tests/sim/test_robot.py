@@ -1,4 +1,4 @@
-"""Tests of the crawler robot (worlds/robots/crawler.xml, sim/robot.py).
+"""Tests of the crawler robot (worlds/robots/crawler.xml, sim/physics/robot.py).
 
 Every test builds a small world with MjSpec (a floor plane plus a step, a 30 deg ramp or a
 speed bump), attaches the crawler and drives it through physics only: the test sets
@@ -15,15 +15,9 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from legosm.errors import ConfigError  # noqa: E402
-from sim.robot import (  # noqa: E402
-    CHASSIS_TOP_Z_M,
-    Crawler,
-    CrawlerParams,
-    RouteController,
-    add_crawler,
-    distance_to_polyline,
-)
-from sim.world import PHYSICS_TIMESTEP_S  # noqa: E402
+from sim.physics.control import RouteController, distance_to_polyline  # noqa: E402
+from sim.physics.robot import CHASSIS_TOP_Z_M, Crawler, CrawlerParams, add_crawler  # noqa: E402
+from sim.physics.world import PHYSICS_TIMESTEP_S  # noqa: E402
 
 DT = PHYSICS_TIMESTEP_S
 

@@ -9,9 +9,9 @@ from pydantic import ValidationError
 
 from legosm.errors import ConfigError, ScenarioError
 from legosm.sensors import SENSOR_PRESETS, SensorSpec
-from sim import scenario as sc_mod
-from sim import world as world_mod
-from sim.scenario import METRIC_KEYS, Scenario, Threshold, load_scenario, scenario_from_dict
+from sim.bench import scenario as sc_mod
+from sim.bench.scenario import METRIC_KEYS, Scenario, Threshold, load_scenario, scenario_from_dict
+from sim.physics import world as world_mod
 
 FULL = """\
 name: corridor_test

@@ -10,7 +10,7 @@ import pytest
 
 from legosm.io.sequence import SequenceReader
 from legosm.types import scan_xyz, transform_points
-from sim.cli import main
+from sim.bench.cli import main
 
 REPO = Path(__file__).resolve().parents[2]
 SHORT = REPO / "scenarios" / "simple_loop_short.yaml"
@@ -97,7 +97,7 @@ def test_bad_scenarios_fail_cleanly(tmp_path, case):
     scenario = tmp_path / f"{case}.yaml"
     scenario.write_text(text)
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", str(scenario), "--out", str(out), "--quiet"],
+    proc = subprocess.run([sys.executable, "-m", "sim.bench.cli", "simulate", str(scenario), "--out", str(out), "--quiet"],
                           capture_output=True, text=True, cwd=REPO)
     assert proc.returncode == 1
     err = proc.stderr.strip().splitlines()
@@ -133,8 +133,8 @@ def test_user_mjcf_world(tmp_path):
 
 def test_pipelined_run_equals_serial_sweeps():
     """`simulate` overlaps sweep k's cast with sweep k+1's physics; the scans must not change."""
-    from sim.scenario import load_scenario
-    from sim.simulator import Simulation
+    from sim.bench.scenario import load_scenario
+    from sim.bench.simulate import Simulation
 
     sc = load_scenario(SHORT, {"duration_s": 0.5})
     piped = []

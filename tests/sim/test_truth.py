@@ -11,8 +11,10 @@ import pytest
 from scipy import ndimage
 
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN, read_map_server
-from sim.truth import object_boxes, true_loop_pairs, truth_grid, world_stats
-from sim.world import WorldDescription, compile_static, load_world
+from sim.physics.description import WorldDescription
+from sim.physics.world import compile_static, load_world
+from sim.truth.grid import object_boxes, truth_grid, world_stats
+from sim.truth.loops import true_loop_pairs
 
 RES = 0.05
 
@@ -185,7 +187,7 @@ def test_world_stats_and_cli(tmp_path):
     st = world_stats("narrow_corridor")
     assert st["size_m"][0] == pytest.approx(46.803 + 0.4, abs=1e-6)
     assert st["geoms"] > 10 and st["faces"] > 100 and "there_and_back" in st["routes"]
-    cli = [sys.executable, "-m", "sim.cli"]
+    cli = [sys.executable, "-m", "sim.bench.cli"]
     out = subprocess.run(cli + ["worlds"], capture_output=True, text=True, check=True).stdout
     for name in ("mine_roadway", "parking_garage", "loop_corridor", "narrow_corridor"):
         assert name in out

@@ -1,17 +1,18 @@
 """The bundled worlds: they compile, their routes are drivable, seeds are deterministic, scenarios exist."""
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
-from sim.drive import drive_route
-from sim.scenario import load_scenario
-from sim.simulator import resolve_route
-from sim.world import WORLDS_DIR, assemble_world, bundled_world_names, compile_static, load_world
+import worlds
+from sim.bench.scenario import load_scenario
+from sim.physics.assembly import assemble_world
+from sim.physics.control import resolve_route
+from sim.physics.drive import drive_route
+from sim.physics.world import bundled_world_names, compile_static, load_world
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER_WORLDS = ["mine_roadway", "parking_garage", "loop_corridor", "narrow_corridor"]
@@ -41,11 +42,9 @@ def test_world_compiles_with_robot_and_has_classes(name, seed):
 
 def _build_fresh(name: str, seed: int, cache: Path, monkeypatch):
     """Build a world with an empty mesh cache; return the compiled static model."""
-    common = sys.modules.get("_common")
-    if common is None:
-        load_world(name, seed)
-        common = sys.modules["_common"]
-    monkeypatch.setattr(common, "CACHE_DIR", cache)
+    from worlds import _common
+
+    monkeypatch.setattr(_common, "CACHE_DIR", cache)
     model = compile_static(load_world(name, seed=seed)).model
     return model, sorted(cache.glob("*.npz")) if cache.exists() else []
 
@@ -70,9 +69,12 @@ def test_same_seed_same_bytes_other_seed_other_world(name, tmp_path, monkeypatch
     assert _fingerprint(m0) != _fingerprint(m1)
 
 
-def test_generated_meshes_are_cached_outside_git():
-    assert "worlds/.cache/" in (ROOT / ".gitignore").read_text()
-    big = [p for p in WORLDS_DIR.rglob("*") if p.is_file() and ".cache" not in p.parts and p.stat().st_size > 200_000]
+def test_generated_meshes_are_cached_outside_the_package():
+    from worlds import _common
+
+    package = Path(worlds.__file__).resolve().parent
+    assert package not in _common.CACHE_DIR.resolve().parents  # an installed package may be read-only
+    big = [p for p in package.rglob("*") if p.is_file() and ".cache" not in p.parts and p.stat().st_size > 200_000]
     assert not big, f"large files in worlds/: {big}"
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from legosm.config import EuclideanLoopConfig, SegMatchConfig
-from legosm.loops import LoopClosure
+from legosm.loops.closure import LoopClosure
 from legosm.loops.icp import icp_verify
 from legosm.loops.segmatch.classifier import ForestModel, load_model, pair_features
 from legosm.loops.segmatch.segments import SegmentBatch, SegmentMap

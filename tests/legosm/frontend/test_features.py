@@ -6,8 +6,7 @@ import pytest
 
 from legosm.config import FeatureConfig, GroundConfig, ProjectionConfig, SegmentationConfig
 from legosm.errors import ScanError
-from legosm.frontend import (Features, SegmentedCloud, extract_features, ground_rows_for, mark_ground, project,
-                             segment)
+from legosm.frontend import Features, SegmentedCloud, extract_features, ground_rows_for, mark_ground, project, segment
 from legosm.frontend.features import curvature, sector_bounds
 from legosm.sensors import sensor_preset
 from legosm.types import make_scan

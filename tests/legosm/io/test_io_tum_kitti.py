@@ -5,8 +5,14 @@ import numpy as np
 import pytest
 
 from legosm.errors import FormatError, SequenceError, TrajectoryError
-from legosm.io.kitti import (KITTI_HDL64, KittiSequence, read_kitti_bin, read_kitti_poses, read_kitti_times,
-                             write_kitti_poses)
+from legosm.io.kitti import (
+    KITTI_HDL64,
+    KittiSequence,
+    read_kitti_bin,
+    read_kitti_poses,
+    read_kitti_times,
+    write_kitti_poses,
+)
 from legosm.io.source import ScanSource
 from legosm.io.tum import read_tum, write_tum
 from legosm.types import Trajectory, se3, se3_inverse

@@ -42,6 +42,7 @@ from legosm.io.rosbag import RosbagSource, bag_topics
 from legosm.io.source import ScanSource
 from legosm.io.velodyne_packets import VELODYNE_SCAN, PcapSource, is_pcap, register_velodyne_types
 
+
 def _real_data() -> Path:
     """The recording's folder: $LEGOSM_REAL_DATA, else shared/data/real beside the checkout, else /work/shared (the
     recordings are not committed: the repo stays small)."""

@@ -1,9 +1,9 @@
 """The shared ICP check: point-to-plane refinement, its observability, the drift budget."""
 import numpy as np
+from scipy.spatial import cKDTree
 
 from legosm.lie import pose_distance, se3_exp
 from legosm.loops.icp import _normals, point_to_plane_icp
-from scipy.spatial import cKDTree
 
 
 def _plane(origin, u, v, nu, nv, step=0.1):

@@ -8,8 +8,7 @@ import pytest
 from legosm.errors import MapError
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from legosm.maps.grid import floor_map
-from legosm.metrics.maps import (dynamic_ghost_cells, overlay, rectangle_dimensions, score_grid,
-                                 static_obstacle_recall)
+from legosm.metrics.maps import dynamic_ghost_cells, overlay, rectangle_dimensions, score_grid, static_obstacle_recall
 
 RES = 0.1
 TRUTH_ORIGIN = np.array([1.0, -0.5])

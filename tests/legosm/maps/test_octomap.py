@@ -16,8 +16,7 @@ from legosm.config import OctoMapConfig
 from legosm.errors import FormatError
 from legosm.io.mapserver import FREE, OCCUPIED
 from legosm.maps.grid import floor_map, project_grid
-from legosm.maps.octomap import (POINT_GROUND, POINT_OBSTACLE, build_octomap, octree_leaves, read_bt,
-                                 serialise_bt)
+from legosm.maps.octomap import POINT_GROUND, POINT_OBSTACLE, build_octomap, octree_leaves, read_bt, serialise_bt
 from legosm.maps.pointcloud import MapKeyframes
 
 X0, X1, Y0, Y1, WALL_H = -1.025, 8.975, -2.025, 1.975, 3.0

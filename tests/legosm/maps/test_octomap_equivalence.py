@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from legosm.config import OctoMapConfig
-from legosm.maps.octomap import (POINT_DROP, POINT_GROUND, POINT_OBSTACLE, build_octomap, octree_leaves,
-                                 serialise_bt)
+from legosm.maps.octomap import POINT_DROP, POINT_GROUND, POINT_OBSTACLE, build_octomap, octree_leaves, serialise_bt
 from legosm.maps.pointcloud import MapKeyframes
 
 from .octomap_reference import pyoctomap_tree

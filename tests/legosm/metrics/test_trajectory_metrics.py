@@ -4,8 +4,16 @@ import pytest
 
 from legosm.errors import TrajectoryError
 from legosm.lie import se3_exp
-from legosm.metrics.trajectory import (KITTI_LENGTHS_M, associate, ate, end_drift, kitti_odometry, length_deviation,
-                                       rpe, trajectory_metrics)
+from legosm.metrics.trajectory import (
+    KITTI_LENGTHS_M,
+    associate,
+    ate,
+    end_drift,
+    kitti_odometry,
+    length_deviation,
+    rpe,
+    trajectory_metrics,
+)
 from legosm.types import Trajectory
 
 evo = pytest.importorskip("evo")

@@ -175,9 +175,7 @@ def plot_errors(path, gt: Trajectory, est: Trajectory) -> Path:
     Two lines: after SE(3) Umeyama alignment (as ATE) with its RMSE as a horizontal line, and unaligned
     (the estimate as given, anchored at the start pose). Poses are matched by stamp.
     """
-    from legosm.metrics.trajectory import ate
-
-    from legosm.metrics.trajectory import associate
+    from legosm.metrics.trajectory import associate, ate
 
     gt, est = associate(gt, est, max_diff_s=1e-6)
     aligned = ate(gt, est, align=True)

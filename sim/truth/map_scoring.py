@@ -2,7 +2,7 @@
 
 Truth comes from the world geometry and the sequence's labels, never from the map:
 
-* the truth grid (:func:`sim.truth.truth_grid`) in the *same height band* as the built grid;
+* the truth grid (:func:`sim.truth.grid.truth_grid`) in the *same height band* as the built grid;
 * ``pedestrian_cells``: every cell a LiDAR return labelled with a dynamic object fell in,
   placed with the true pose at the point's own time (so it is where the person really was);
 * ``obstacle_cells``: truth-occupied cells inside the footprint of the world's named static
@@ -20,15 +20,15 @@ clearing switched on and off to show what each removes.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
-
-import math
-
 from numba import njit
 
 from legosm.io.mapserver import OCCUPIED, OccupancyGrid
+from sim.physics.world import compile_static, load_world
+from sim.truth.grid import object_boxes, truth_grid
 
 __all__ = ["MapTruth", "map_truth", "pedestrian_cells", "obstacle_cells", "dimension_targets", "visible_cells",
            "score_maps", "score_map_variants", "score_run", "aligned_keyframes", "aligned_products", "storage_bytes",
@@ -150,8 +150,6 @@ def map_truth(sequence, band_m, resolution_m: float, keyframes=None, max_range_m
     """Truth for a simulated ``sequence`` (a SequenceReader whose source names the world and seed); with the run's
     ``keyframes`` (MapKeyframes) also the cells visible from their true sensor positions."""
     from legosm.errors import WorldError
-    from sim.truth import object_boxes, truth_grid
-    from sim.world import compile_static, load_world
 
     src = sequence.source or {}
     if "world" not in src:

@@ -203,7 +203,7 @@ def resolve_rrd(run_dir_or_rrd) -> Path:
     p = Path(run_dir_or_rrd)
     rrd = p if p.suffix == ".rrd" or p.is_file() else p / RRD_NAME
     if not rrd.is_file():
-        raise LegosmError(f"{rrd}: no such rerun recording (write one with sim.recording.write_recording)")
+        raise LegosmError(f"{rrd}: no such rerun recording (write one with sim.bench.recording.write_recording)")
     return rrd
 
 

@@ -41,7 +41,7 @@ from pydantic_core import PydanticCustomError
 
 from legosm.errors import ConfigError, ScenarioError
 from legosm.sensors import SENSOR_PRESETS, SensorSpec, sensor_preset
-from sim import world as _world
+from sim.physics import world as _world
 
 __all__ = [
     "METRIC_KEYS",
@@ -120,7 +120,7 @@ class RobotConfig(_Strict):
 
     ``kind: crawler`` drives the tracked robot with the route controller (at most 1.5 m/s).
     ``kind: rig`` carries the same LiDAR mount along the route at vehicle speed (up to 40
-    m/s; ``sim.rig``): corners rounded to ``corner_radius_m``, speed limited there by
+    m/s; ``sim.physics.rig``): corners rounded to ``corner_radius_m``, speed limited there by
     ``max_yaw_rate_deg_s``, ``max_accel_mps2`` to speed up and brake, pitch/roll vibration
     of ``vibration_deg``; it starts already moving, and the run ends at the route's end.
     """

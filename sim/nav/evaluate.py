@@ -1,13 +1,13 @@
 """Does the built map serve navigation? The A* + pure-pursuit baseline on a bench run's grids, in the
 grid env and in the MuJoCo world.
 
-* :func:`evaluate_baseline`: ``episodes`` episodes of :class:`sim.envs.grid_nav.GridNavEnv` on the
+* :func:`evaluate_baseline`: ``episodes`` episodes of :class:`sim.nav.env.GridNavEnv` on the
   run's ``grid.yaml`` with collisions judged on its ``truth_grid.yaml``, driven by
-  :class:`sim.envs.planner.AStarPursuit`. Per episode: outcome (success, collision, timeout,
+  :class:`sim.nav.planner.AStarPursuit`. Per episode: outcome (success, collision, timeout,
   no plan), driven path length, and its ratio to the truth-grid optimum
-  (:func:`sim.envs.planner.truth_optimum_m`).
+  (:func:`sim.nav.planner.truth_optimum_m`).
 * :func:`closed_loop`: episodes drawn the same way, planned on the built grid, then driven by the
-  physics crawler in the run's world (:func:`sim.drive.drive_route`, static world: no
+  physics crawler in the run's world (:func:`sim.physics.drive.drive_route`, static world: no
   pedestrians); reached = within ``goal_tolerance_m`` of the goal with no contact.
 
 World frame, metres, seconds. The run's ``metrics.json`` names its world and seed.
@@ -23,6 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from legosm.errors import FormatError
+from sim.nav.env import GridNavEnv
+from sim.nav.planner import AStarPursuit, arc_length, clearance_cost, plan_path, truth_optimum_m
+from sim.physics.drive import drive_route
 
 __all__ = ["NavEpisode", "NavReport", "ClosedLoopEpisode", "run_grids", "evaluate_baseline", "closed_loop"]
 
@@ -102,8 +105,6 @@ def evaluate_baseline(map_yaml, truth_yaml=None, *, episodes: int = 50, seed: in
                       max_episode_steps: int = 3000, speed_mps: float = 0.8, inflation_m: float = 0.1,
                       progress=None) -> NavReport:
     """Run the reference navigator for ``episodes`` episodes (the first reset seeded with ``seed``)."""
-    from sim.envs.grid_nav import GridNavEnv
-    from sim.envs.planner import AStarPursuit, truth_optimum_m
 
     if not isinstance(episodes, int) or episodes < 1:
         raise FormatError(f"episodes must be a positive integer, got {episodes!r}")
@@ -157,7 +158,6 @@ class ClosedLoopEpisode:
 
 def _cut_end(xy: np.ndarray, cut_m: float) -> np.ndarray:
     """The polyline ``xy`` without its last ``cut_m`` of arc length (unchanged when shorter than 2 cut)."""
-    from sim.envs.planner import arc_length
 
     s = arc_length(xy)
     if s[-1] <= 2 * cut_m:
@@ -175,9 +175,6 @@ def closed_loop(run_dir, *, episodes: int = 1, seed: int = 0, speed_mps: float =
     Start and goal come from the env's sampler (first reset seeded with ``seed``), so the same
     seed gives the same episodes as :func:`evaluate_baseline`.
     """
-    from sim.drive import drive_route
-    from sim.envs.grid_nav import GridNavEnv
-    from sim.envs.planner import clearance_cost, plan_path
 
     grid, truth, metrics = run_grids(run_dir)
     world, world_seed = metrics.get("world"), metrics.get("seed")

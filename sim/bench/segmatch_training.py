@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from legosm.config import LegoSMConfig, SegMatchConfig
+from legosm.config import LegoSMConfig
 from legosm.io.atomic import atomic_write_bytes, atomic_write_text
 from legosm.io.sequence import SequenceReader
 from legosm.io.tum import read_tum

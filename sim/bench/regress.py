@@ -1,6 +1,6 @@
 """Multi-seed regressions: every scenario x seed as a bench run, metrics combined per seed set, checked.
 
-``regress(scenarios, seeds, out, jobs)`` runs :func:`sim.bench.run_bench` for each (scenario, seed) into
+``regress(scenarios, seeds, out, jobs)`` runs :func:`sim.bench.run.run_bench` for each (scenario, seed) into
 ``OUT/<scenario>/seed<k>/`` in ``jobs`` worker processes (one thread each), then per scenario and metric
 takes the median and the worst value over the seeds ("worst" = the largest error, or the smallest
 recall / precision / IoU / speed) and checks the scenario's ``expect`` thresholds, each on the statistic it
@@ -29,7 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from legosm.errors import LegosmError
-from sim.bench import METRICS_FILE, Check, check_expect, fmt_value, json_safe
+from sim.bench.run import METRICS_FILE, Check, check_expect, fmt_value, json_safe, run_bench
+from sim.bench.scenario import load_scenario
 
 __all__ = ["RegressResult", "Regression", "regress", "compare_baseline", "baseline_doc", "SUMMARY_KEYS",
            "HIGHER_IS_BETTER", "NOISE_MARGINS", "BASELINE_FORMAT"]
@@ -149,8 +150,6 @@ def load_baseline(path) -> dict:
 
 def _one(job) -> tuple[str, int, dict | None, str | None]:
     path, seed, run_out, peers, overrides = job
-    from sim.bench import run_bench
-    from sim.scenario import load_scenario
 
     try:
         sc = load_scenario(path)
@@ -186,7 +185,6 @@ def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from legosm.io.atomic import atomic_write_text
-    from sim.scenario import load_scenario
 
     console = console or Console(stderr=True)
     out = Path(out)

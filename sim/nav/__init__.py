@@ -1,19 +1,19 @@
 """Gymnasium environments on the SLAM-built grid; importing this package registers them.
 
 =============================  ===============================================================
-``legosm/GridNav-v0``          :class:`sim.envs.grid_nav.GridNavEnv`, continuous (v, omega)
-``legosm/GridNavDiscrete-v0``  :class:`sim.envs.grid_nav.GridNavDiscreteEnv`, 7 discrete actions
+``legosm/GridNav-v0``          :class:`sim.nav.env.GridNavEnv`, continuous (v, omega)
+``legosm/GridNavDiscrete-v0``  :class:`sim.nav.env.GridNavDiscreteEnv`, 7 discrete actions
 =============================  ===============================================================
 
 Both are registered with ``max_episode_steps=1000`` (100 s at 10 Hz). Without importing this
-package first, ``gymnasium.make("sim.envs:legosm/GridNav-v0", map_yaml=...)`` imports it.
+package first, ``gymnasium.make("sim.nav:legosm/GridNav-v0", map_yaml=...)`` imports it.
 """
 from gymnasium.envs.registration import register, registry
 
 __all__ = ["ENV_IDS"]
 
-ENV_IDS = {"legosm/GridNav-v0": "sim.envs.grid_nav:GridNavEnv",
-           "legosm/GridNavDiscrete-v0": "sim.envs.grid_nav:GridNavDiscreteEnv"}
+ENV_IDS = {"legosm/GridNav-v0": "sim.nav.env:GridNavEnv",
+           "legosm/GridNavDiscrete-v0": "sim.nav.env:GridNavDiscreteEnv"}
 
 for _id, _entry in ENV_IDS.items():
     if _id not in registry:

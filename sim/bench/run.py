@@ -14,7 +14,7 @@ Metrics (see :func:`run_metrics`): the trajectory keys of
 :func:`legosm.metrics.trajectory.trajectory_metrics` (ATE after SE(3) Umeyama alignment as ``evo_ape -a``,
 unaligned ATE, RPE over 1 scan, lengths, end drift, return-to-start components, KITTI protocol);
 ``odometry_ate_rmse_m``; the loop scores of :func:`legosm.metrics.loops.score_loops`; ``scans_per_s``
-(SLAM, one process) and ``sim_realtime_factor``; the map scores of :mod:`sim.map_scoring` for the map rebuilt
+(SLAM, one process) and ``sim_realtime_factor``; the map scores of :mod:`sim.truth.map_scoring` for the map rebuilt
 from the run's map keyframes after the trajectory's SE(3) alignment (the transform comes from the
 trajectory, never the map: ``grid_iou grid_precision grid_recall grid_f1 dynamic_ghost_cells
 static_obstacle_recall`` and ``dimensions``), the same for the map as built (``*_as_built``), and
@@ -37,6 +37,14 @@ from pathlib import Path
 import numpy as np
 
 from legosm.errors import LegosmError
+from sim.bench.peers import run_peer
+from sim.bench.recording import write_recording
+from sim.bench.report import plot_errors, plot_grid, plot_trajectory
+from sim.bench.scenario import load_scenario
+from sim.bench.simulate import simulate
+from sim.nav.evaluate import evaluate_baseline
+from sim.truth.loops import true_loop_pairs
+from sim.truth.map_scoring import aligned_products, map_truth, score_maps, storage_bytes
 
 __all__ = ["Check", "BenchResult", "run_bench", "run_metrics", "check_expect", "report_md", "fmt_value", "json_safe",
            "METRICS_FILE"]
@@ -121,7 +129,7 @@ def _bound_text(th) -> str:
 
 
 def check_expect(expect: dict, runs: list[dict]) -> list[Check]:
-    """Check each threshold of ``expect`` (metric -> :class:`sim.scenario.Threshold`) over the metrics of ``runs``
+    """Check each threshold of ``expect`` (metric -> :class:`sim.bench.scenario.Threshold`) over the metrics of ``runs``
     (one dict per seed). A metric missing or null in any run fails."""
     checks = []
     for metric, th in expect.items():
@@ -140,7 +148,6 @@ def check_expect(expect: dict, runs: list[dict]) -> list[Check]:
 def _loop_metrics(loops_csv: Path, gt) -> tuple[dict, np.ndarray, object]:
     from legosm.io.loops import read_loops_csv
     from legosm.metrics.loops import score_loops
-    from sim.truth import true_loop_pairs
 
     loops = read_loops_csv(loops_csv)
     pairs = true_loop_pairs(gt.stamps, gt.positions_xyz)
@@ -175,7 +182,6 @@ _MAP_KEYS = ("grid_iou", "grid_precision", "grid_recall", "grid_f1", "dynamic_gh
 
 
 def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
-    from sim.map_scoring import aligned_products, map_truth, score_maps, storage_bytes
 
     m = {k: None for k in _MAP_KEYS}
     m.update({f"{k}_as_built": None for k in _MAP_KEYS})
@@ -210,12 +216,11 @@ NAV_EPISODES = 50
 
 
 def nav_metrics(run: Path, seed: int, episodes: int = NAV_EPISODES) -> dict:
-    """``nav_*`` metrics: the reference navigator (:func:`sim.nav.evaluate_baseline`) on the run's built
+    """``nav_*`` metrics: the reference navigator (:func:`sim.nav.evaluate.evaluate_baseline`) on the run's built
     ``grid.yaml`` (as written: the map the robot would use), collisions judged on ``truth_grid.yaml``;
     ``episodes`` episodes, the env's first reset seeded with the scenario ``seed``. Null without the grids, or
     (with ``nav_error`` saying why) when no episode can be drawn on them."""
     from legosm.errors import FormatError
-    from sim.nav import evaluate_baseline
 
     keys = ("nav_success_rate", "nav_collision_rate", "nav_timeout_rate", "nav_path_ratio_median")
     grid, truth = run / "grid.yaml", run / "truth_grid.yaml"
@@ -269,7 +274,7 @@ def _move_up(src: Path, dst: Path) -> None:
 def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool = False, peers=(),
               progress: bool = True, overwrite: bool = False, console=None,
               slam_overrides: dict | None = None) -> BenchResult:
-    """Run ``scenario`` (a path or a :class:`sim.scenario.Scenario`) end to end into ``out``; see the module doc.
+    """Run ``scenario`` (a path or a :class:`sim.bench.scenario.Scenario`) end to end into ``out``; see the module doc.
 
     ``slam_overrides`` (nested dict of SLAM config sections) is merged over the scenario's SLAM settings."""
     from rich.console import Console
@@ -280,8 +285,6 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
     from legosm.io.sequence import SequenceReader
     from legosm.io.tum import write_tum
     from legosm.runner import run_slam
-    from sim.scenario import load_scenario
-    from sim.simulator import simulate
 
     if not isinstance(scenario, (str, Path)):
         sc = scenario if seed is None else scenario.model_copy(update={"seed": seed})
@@ -310,7 +313,6 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
             write_tum(tmp / "ground_truth.tum", gt)
             truth = None
             if res.maps is not None:
-                from sim.map_scoring import map_truth
 
                 mc = cfg.maps
                 truth = map_truth(seq, mc.grid.band_m, mc.grid.resolution_m, res.maps.keyframes, mc.max_range_m)
@@ -325,7 +327,6 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
         peer_rows = {}
         for name in peers:
             from legosm.metrics.trajectory import trajectory_metrics
-            from sim.peers import run_peer
 
             with phase(name):
                 traj, sps = run_peer(name, seq, gt.poses[0])
@@ -338,7 +339,6 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
         with phase("figures"):
             figures = _figures(tmp, gt, res, art)
         if rerun:
-            from sim.recording import write_recording
 
             with phase("rerun"):
                 write_recording(tmp / "run.rrd", seq, res.trajectory, odometry=res.odometry, loops=art["loops"],
@@ -356,7 +356,6 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
 
 
 def _figures(out: Path, gt, res, art: dict) -> list[str]:
-    from sim.report_figures import plot_errors, plot_grid, plot_trajectory
 
     truth = art.get("truth")
     plot_trajectory(out / "trajectory.png", gt, res.trajectory, odom=res.odometry, loops=art["loops"],

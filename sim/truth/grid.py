@@ -1,4 +1,4 @@
-"""Ground truth from world geometry, never from the LiDAR: occupancy grid, object boxes, loop pairs.
+"""Ground truth from world geometry, never from the LiDAR: occupancy grid and object boxes.
 
 **Truth grid** (:func:`truth_grid`): a 2-D occupancy grid of the static world (no robot, no
 pedestrians) in the robot-relevant height band, by default 0.1-2.0 m above the *local* floor
@@ -24,9 +24,7 @@ robot could see and are ignored. The grid uses the map_server convention of
 minimum-area footprint rectangle (length >= width, yaw of the length axis), for Table 4
 style dimension checks.
 
-**Loop pairs** (:func:`true_loop_pairs`): scan pairs whose true sensor positions are closer
-than ``radius_m`` (3 m) and whose stamps are more than ``min_gap_s`` (30 s) apart.
-World frame, metres, seconds.
+Loop pairs are in :mod:`sim.truth.loops`. World frame, metres, seconds.
 """
 from __future__ import annotations
 
@@ -37,12 +35,12 @@ import numpy as np
 
 from legosm.errors import WorldError
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN, OccupancyGrid, snap_origin
+from sim.physics.description import AssembledWorld
+from sim.physics.world import compile_static, load_world
+from sim.sensor.lidar import embree_scene, static_geom_ids, static_world_triangles
+from sim.truth.loops import true_loop_pairs
 
-from sim.lidar import embree_scene, static_world_triangles
-from sim.world import AssembledWorld
-
-__all__ = ["DEFAULT_RESOLUTION_M", "DEFAULT_BAND_M", "truth_grid", "object_boxes", "true_loop_pairs",
-           "LoopPairs", "write_truth", "world_stats"]
+__all__ = ["DEFAULT_RESOLUTION_M", "DEFAULT_BAND_M", "truth_grid", "object_boxes", "write_truth", "world_stats"]
 
 DEFAULT_RESOLUTION_M = 0.05
 DEFAULT_BAND_M = (0.1, 2.0)
@@ -258,7 +256,6 @@ def _mark_insides(occ, world: AssembledWorld, origin, res, wh, floor, lo):
     """
     import mujoco
 
-    from sim.lidar import static_geom_ids
 
     G = mujoco.mjtGeom
     w, h = wh
@@ -373,60 +370,6 @@ def _min_area_rect(hull: np.ndarray):
     return float(length), float(width), float(yaw), center
 
 
-# ------------------------------------------------------------------ loop pairs
-
-@dataclass
-class LoopPairs:
-    """True loop pairs: ``query`` (the later scan) and ``match`` (the earlier), 0-based scan indices."""
-
-    query: np.ndarray
-    match: np.ndarray
-    distance_m: np.ndarray
-    dt_s: np.ndarray
-    radius_m: float
-    min_gap_s: float
-
-    def __len__(self) -> int:
-        return len(self.query)
-
-    def to_csv(self) -> str:
-        lines = ["query_scan,match_scan,distance_m,dt_s"]
-        lines += [f"{q},{m},{d:.4f},{t:.3f}" for q, m, d, t in zip(self.query, self.match, self.distance_m, self.dt_s)]
-        return "\n".join(lines) + "\n"
-
-    @property
-    def query_scans(self) -> np.ndarray:
-        """Scans that have at least one true loop partner (sorted)."""
-        return np.unique(self.query)
-
-
-def true_loop_pairs(stamps, positions_xyz, radius_m: float = 3.0, min_gap_s: float = 30.0) -> LoopPairs:
-    """All scan pairs closer than ``radius_m`` (3-D sensor positions) and more than ``min_gap_s`` apart."""
-    from scipy.spatial import cKDTree
-
-    t = np.asarray(stamps, dtype=np.float64)
-    p = np.asarray(positions_xyz, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != 3 or len(p) != len(t):
-        raise WorldError(f"loop pairs need (N,) stamps and (N, 3) positions, got {t.shape} and {p.shape}")
-    if len(t) < 2:
-        e = np.zeros(0, dtype=np.int64)
-        return LoopPairs(e, e, np.zeros(0), np.zeros(0), radius_m, min_gap_s)
-    pairs = cKDTree(p).query_pairs(radius_m, output_type="ndarray")
-    if len(pairs):
-        i, j = pairs[:, 0], pairs[:, 1]
-        q, m = np.maximum(i, j), np.minimum(i, j)
-        dt = t[q] - t[m]
-        keep = dt > min_gap_s
-        q, m, dt = q[keep], m[keep], dt[keep]
-        order = np.lexsort((m, q))
-        q, m, dt = q[order], m[order], dt[order]
-    else:
-        q = m = np.zeros(0, dtype=np.int64)
-        dt = np.zeros(0)
-    d = np.linalg.norm(p[q] - p[m], axis=1)
-    return LoopPairs(q.astype(np.int64), m.astype(np.int64), d, dt, float(radius_m), float(min_gap_s))
-
-
 # ------------------------------------------------------------------ files and stats
 
 def write_truth(world_name: str, out: str | Path, *, seed: int = 0, resolution_m: float = DEFAULT_RESOLUTION_M,
@@ -440,7 +383,6 @@ def write_truth(world_name: str, out: str | Path, *, seed: int = 0, resolution_m
 
     from legosm.io.atomic import atomic_write_text
     from legosm.io.mapserver import write_map_server
-    from sim.world import compile_static, load_world
 
     desc = load_world(world_name, seed=seed)
     world = compile_static(desc)
@@ -481,7 +423,6 @@ def _rounded(x, nd: int = 5):
 
 def world_stats(world_name: str, seed: int = 0) -> dict:
     """Size (AABB of the non-ground static geometry), geom count, triangle count, object counts by class."""
-    from sim.world import compile_static, load_world
 
     desc = load_world(world_name, seed=seed)
     world = compile_static(desc)

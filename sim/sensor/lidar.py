@@ -31,16 +31,12 @@ import numpy as np
 from legosm.errors import ConfigError, WorldError
 from legosm.sensors import SensorSpec
 from legosm.types import SCAN_DTYPE
-
-from sim import _lidar_kernels as _k
+from sim.physics.groups import DYNAMIC_GROUP, GROUND_GROUP, ROBOT_GROUP, STATIC_GROUPS
+from sim.sensor import kernels as _k
 
 __all__ = ["LidarConfig", "Lidar", "SweepResult", "static_world_triangles",
            "STATIC_GROUPS", "GROUND_GROUP", "ROBOT_GROUP", "DYNAMIC_GROUP", "embree_scene"]
 
-GROUND_GROUP = 1  # geoms of class "ground" (set by sim.world after compiling)
-ROBOT_GROUP = 3
-DYNAMIC_GROUP = 4
-STATIC_GROUPS = (0, 1, 2)
 _STATIC_MASK = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8)
 
 

@@ -17,10 +17,13 @@ import mujoco
 import numpy as np
 
 from legosm.errors import ScenarioError, SimulationError
-
-from sim.lidar import Lidar, LidarConfig, SweepResult
-from sim.pedestrians import expand_pedestrians
-from sim.world import PHYSICS_TIMESTEP_S, assemble_world, load_world
+from sim.physics.assembly import assemble_world
+from sim.physics.control import RouteController
+from sim.physics.pedestrians import expand_pedestrians
+from sim.physics.rig import RigMotion
+from sim.physics.robot import Crawler, CrawlerParams
+from sim.physics.world import PHYSICS_TIMESTEP_S, ground_height, load_world
+from sim.sensor.lidar import Lidar, LidarConfig, SweepResult
 
 __all__ = ["Simulation", "SimSummary", "simulate", "WARMUP_S"]
 
@@ -60,7 +63,6 @@ class Simulation:
 
     def __init__(self, scenario, *, seed: int | None = None, distortion: bool | None = None,
                  duration_s: float | None = None):
-        from sim.robot import Crawler, CrawlerParams, RouteController
 
         self.scenario = scenario
         self.seed = int(scenario.seed if seed is None else seed)
@@ -79,7 +81,6 @@ class Simulation:
             route = np.vstack([start[:2], route])  # drive from the start to the route
         self.rig = None
         if r.kind == "rig":
-            from sim.rig import RigMotion
 
             # The rig's start places the carrier in the world; its ground is probed once assembled.
             rig_path = RigMotion(route, r.speed_mps, corner_radius_m=r.corner_radius_m,
@@ -92,7 +93,6 @@ class Simulation:
         self.crawler = Crawler(self.model, self.data)
         self.controller = None
         if r.kind == "rig":
-            from sim.world import ground_height
 
             self.rig = rig_path
             rig_path.follow_ground(lambda xy: ground_height(self.model, self.data, xy))

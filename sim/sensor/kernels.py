@@ -1,8 +1,8 @@
-"""Numba kernels of the LiDAR emulator (private to :mod:`sim.lidar`).
+"""Numba kernels of the LiDAR emulator (private to :mod:`sim.sensor.lidar`).
 
 Each kernel fuses what would be a dozen numpy passes over the 28 800 rays of a sweep into one
 loop, and releases the GIL (``nogil``), so a sweep processed on a worker thread runs beside
-the physics. Frames and units as in :mod:`sim.lidar`: world frame, metres, radians.
+the physics. Frames and units as in :mod:`sim.sensor.lidar`: world frame, metres, radians.
 """
 from __future__ import annotations
 

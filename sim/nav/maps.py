@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from legosm.errors import FormatError
+from legosm.errors import ConfigError, FormatError
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN, OccupancyGrid, read_map_server
 
 __all__ = ["CRAWLER_FOOTPRINT_M", "NavMaps", "load_nav_maps", "component_labels", "nearest_passable"]
@@ -137,9 +137,9 @@ def load_nav_maps(map_yaml, truth_yaml=None, *, footprint_m=CRAWLER_FOOTPRINT_M,
     try:
         fp = tuple(float(v) for v in footprint_m)
     except (TypeError, ValueError):
-        raise FormatError(f"footprint_m must be (length, width) in metres, got {footprint_m!r}") from None
+        raise ConfigError(f"footprint_m must be (length, width) in metres, got {footprint_m!r}") from None
     if len(fp) != 2 or not all(math.isfinite(v) and v > 0 for v in fp):
-        raise FormatError(f"footprint_m must be (length, width) > 0 in metres, got {footprint_m!r}")
+        raise ConfigError(f"footprint_m must be (length, width) > 0 in metres, got {footprint_m!r}")
     if not (isinstance(inflation_m, (int, float)) and math.isfinite(inflation_m) and inflation_m >= 0):
         raise FormatError(f"inflation_m must be a number >= 0 (metres), got {inflation_m!r}")
     if not map_yaml.is_file():

@@ -16,14 +16,14 @@ import sys
 from pathlib import Path
 
 from legosm.errors import LegosmError
-from sim.peers import PEERS
+from sim.bench.peers import PEERS
 
 PROG = "legosm-bench"
 
 
 def _cmd_simulate(args) -> int:
-    from sim.scenario import load_scenario
-    from sim.simulator import simulate
+    from sim.bench.scenario import load_scenario
+    from sim.bench.simulate import simulate
 
     overrides = {}
     if args.seed is not None:
@@ -74,7 +74,7 @@ def _console():
 def _print_run(res, console) -> None:
     from rich.table import Table
 
-    from sim.bench import fmt_value
+    from sim.bench.run import fmt_value
 
     m = res.metrics
     console.print(f"bench run {m.get('scenario')} seed {m.get('seed')}: {res.out}")
@@ -96,7 +96,7 @@ def _print_run(res, console) -> None:
 
 
 def _cmd_run(args) -> int:
-    from sim.bench import run_bench
+    from sim.bench.run import run_bench
 
     console = _console()
     res = run_bench(args.scenario, args.out, seed=args.seed, rerun=args.rerun, peers=args.peer or (),
@@ -123,7 +123,7 @@ def _seeds(text: str) -> list[int]:
 
 
 def _default_scenarios() -> list[Path]:
-    from sim.scenario import load_scenario
+    from sim.bench.scenario import load_scenario
 
     found = [p for p in sorted(Path("scenarios").glob("*.yaml")) if load_scenario(p).expect]
     if not found:
@@ -153,8 +153,8 @@ def set_overrides(items) -> dict:
 def _cmd_regress(args) -> int:
     from rich.table import Table
 
-    from sim.bench import fmt_value
-    from sim.regress import regress
+    from sim.bench.regress import regress
+    from sim.bench.run import fmt_value
 
     console = _console()
     scenarios = [Path(p) for p in args.scenarios] or _default_scenarios()
@@ -192,7 +192,7 @@ def _cmd_regress(args) -> int:
 
 
 def _cmd_view(args) -> int:
-    from sim.recording import open_viewer
+    from sim.bench.recording import open_viewer
 
     cmd = open_viewer(args.run, dry_run=args.print_command)
     if args.print_command:
@@ -209,8 +209,8 @@ def _cmd_nav(args) -> int:
     from rich.table import Table
 
     from legosm.io.atomic import atomic_write_text
-    from sim.bench import json_safe
-    from sim.nav import closed_loop, evaluate_baseline, run_grids
+    from sim.bench.run import json_safe
+    from sim.nav.evaluate import closed_loop, evaluate_baseline, run_grids
 
     console = _console()
     grid, truth, _ = run_grids(args.run)
@@ -265,8 +265,8 @@ def _cmd_worlds(args) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from sim.truth import world_stats
-    from sim.world import bundled_world_names
+    from sim.physics.world import bundled_world_names
+    from sim.truth.grid import world_stats
 
     t = Table(title="bundled worlds (seed %d)" % args.seed)
     for col in ("world", "size x*y*z (m)", "geoms", "faces", "objects static/ground", "routes (m)"):
@@ -282,7 +282,7 @@ def _cmd_worlds(args) -> int:
 
 
 def _cmd_worlds_truth(args) -> int:
-    from sim.truth import write_truth
+    from sim.truth.grid import write_truth
 
     s = write_truth(args.name, args.out, seed=args.seed, resolution_m=args.resolution, band_m=tuple(args.band),
                     sequence=args.sequence, loop_radius_m=args.loop_radius, loop_min_gap_s=args.loop_gap)
@@ -297,9 +297,9 @@ def _cmd_worlds_truth(args) -> int:
 def _collect(job):
     """One scenario's training pairs (runs in a worker process)."""
     from legosm.config import LegoSMConfig, load_config
-    from sim.scenario import load_scenario
-    from sim.segmatch_training import collect_pairs
-    from sim.simulator import simulate_once
+    from sim.bench.scenario import load_scenario
+    from sim.bench.segmatch_training import collect_pairs
+    from sim.bench.simulate import simulate_once
 
     path, seed, work, config = job
     scenario = load_scenario(path, {"seed": seed} if seed is not None else None)
@@ -314,7 +314,7 @@ def _cmd_train_segmatch(args) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from sim.segmatch_training import train_segmatch, write_model
+    from sim.bench.segmatch_training import train_segmatch, write_model
 
     out = Path(args.out)
     if out.exists() and not args.force:

@@ -7,7 +7,7 @@ more clearance: a step into a cell with clearance c costs ``1 + weight * clip((p
 (where the robot can turn on the spot), so in a corridor the plan runs down the middle and at an
 obstacle it passes as wide as the room allows. The cell path is smoothed (moving average over
 ``smooth_m``) and resampled every ``spacing_m`` into the waypoints that
-:class:`sim.robot.RouteController` (pure pursuit, the same controller that drives the physics
+:class:`sim.physics.robot.RouteController` (pure pursuit, the same controller that drives the physics
 crawler) follows.
 
 :func:`truth_optimum_m` is the yardstick of path length: the shortest path on the truth grid with
@@ -21,8 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.envs import _kernels as K
-from sim.envs.nav_maps import NavMaps, nearest_passable
+from sim.nav import kernels as K
+from sim.nav.maps import NavMaps, nearest_passable
+from sim.physics.control import RouteController
 
 __all__ = ["Plan", "plan_path", "clearance_cost", "truth_optimum_m", "AStarPursuit", "arc_length"]
 
@@ -111,9 +112,9 @@ def truth_optimum_m(maps: NavMaps, start_xy, goal_xy, snap_cells: int = 20) -> f
 
 
 class AStarPursuit:
-    """Reference policy for :class:`sim.envs.grid_nav.GridNavEnv`: plan once per episode with
+    """Reference policy for :class:`sim.nav.env.GridNavEnv`: plan once per episode with
     :func:`plan_path` on the *built* grid, turn to the path on the spot, follow it with pure pursuit
-    (:class:`sim.robot.RouteController`).
+    (:class:`sim.physics.robot.RouteController`).
 
     It reads the robot pose from the env's ``info["pose"]`` (x, y, yaw): the built grid is in the
     world frame, so this is a robot localised on its own map; it knows nothing of the truth.
@@ -147,7 +148,6 @@ class AStarPursuit:
 
     def reset(self, pose, goal_xy) -> Plan | None:
         """Plan from ``pose`` (x, y, yaw) to ``goal_xy``; the plan, or None when there is none."""
-        from sim.robot import RouteController
 
         self.plan = plan_path(self.maps, pose[:2], goal_xy, extra=self.extra)
         self._ctrl = None

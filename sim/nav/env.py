@@ -8,7 +8,7 @@ base. It knows only the built grid (``map_yaml``): the observation is cut from i
 world of ``truth_yaml``: a step ends in a collision when the rectangle covers a truth cell that is
 not free (without ``truth_yaml``: a built occupied cell). So a map that misleads the robot (a wall it
 did not map, a ghost that is not there) shows up as collisions or detours. Masks:
-:mod:`sim.envs.nav_maps`.
+:mod:`sim.nav.maps`.
 
 **Action** (``GridNav-v0``): ``Box([-max_speed_mps, -max_yaw_rate], [max_speed_mps, max_yaw_rate])``
 float32, (forward speed m/s, yaw rate rad/s), clipped. ``GridNavDiscrete-v0``: ``Discrete(7)``:
@@ -76,10 +76,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from legosm.errors import FormatError
+from legosm.errors import ConfigError, FormatError
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN
-from sim.envs import _kernels as K
-from sim.envs.nav_maps import CRAWLER_FOOTPRINT_M, NavMaps, component_labels, load_nav_maps, nearest_passable
+from sim.nav import kernels as K
+from sim.nav.maps import CRAWLER_FOOTPRINT_M, NavMaps, component_labels, load_nav_maps, nearest_passable
 
 __all__ = ["GridNavEnv", "GridNavDiscreteEnv", "DT_S", "OBSERVATION_KEYS", "DISCRETE_ACTIONS"]
 
@@ -94,7 +94,7 @@ _UNKNOWN_VALUE = 0.5
 def _positive(name, value, *, allow_zero=False):
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if not ok or value < 0 or (value == 0 and not allow_zero):
-        raise FormatError(f"GridNav: {name} must be a {'non-negative' if allow_zero else 'positive'} number, "
+        raise ConfigError(f"GridNav: {name} must be a {'non-negative' if allow_zero else 'positive'} number, "
                           f"got {value!r}")
     return float(value)
 
@@ -132,7 +132,7 @@ class GridNavEnv(gym.Env):
                                            on the spot where it starts, at any yaw)
     render_mode              None          None or "rgb_array"
     render_size              480, 640      rendered image (H, W) px
-    maps                     None          a loaded :class:`~sim.envs.nav_maps.NavMaps` to share
+    maps                     None          a loaded :class:`~sim.nav.maps.NavMaps` to share
                                            between envs (then map_yaml, truth_yaml, footprint_m and
                                            inflation_m are not read)
     =======================  ============  =====================================================
@@ -150,20 +150,20 @@ class GridNavEnv(gym.Env):
                  start_clearance_m: float | None = None, render_mode: str | None = None, render_size=(480, 640),
                  maps: NavMaps | None = None):
         if maps is None and map_yaml is None:
-            raise FormatError("GridNav: map_yaml (a built grid's map_server YAML) is required")
+            raise ConfigError("GridNav: map_yaml (a built grid's map_server YAML) is required")
         self.maps = maps if maps is not None else load_nav_maps(map_yaml, truth_yaml, footprint_m=footprint_m,
                                                                 inflation_m=inflation_m)
         obs_keys = (observation,) if isinstance(observation, str) else tuple(observation)
         bad = [k for k in obs_keys if k not in OBSERVATION_KEYS]
         if bad or not obs_keys:
-            raise FormatError(f"GridNav: observation must name some of {OBSERVATION_KEYS}, got {observation!r}")
+            raise ConfigError(f"GridNav: observation must name some of {OBSERVATION_KEYS}, got {observation!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
-            raise FormatError(f"GridNav: render_mode must be None or 'rgb_array', got {render_mode!r}")
+            raise ConfigError(f"GridNav: render_mode must be None or 'rgb_array', got {render_mode!r}")
         if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps < 1):
-            raise FormatError(f"GridNav: max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+            raise ConfigError(f"GridNav: max_episode_steps must be a positive integer, got {max_episode_steps!r}")
         for name, v in (("patch_cells", patch_cells), ("scan_beams", scan_beams)):
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise FormatError(f"GridNav: {name} must be a positive integer, got {v!r}")
+                raise ConfigError(f"GridNav: {name} must be a positive integer, got {v!r}")
         self.obs_keys = obs_keys
         self.max_episode_steps = max_episode_steps
         self.patch_cells = patch_cells
@@ -177,7 +177,7 @@ class GridNavEnv(gym.Env):
         self.max_goal_distance_m = (math.inf if max_goal_distance_m is None
                                     else _positive("max_goal_distance_m", max_goal_distance_m))
         if self.max_goal_distance_m <= self.min_goal_distance_m:
-            raise FormatError("GridNav: max_goal_distance_m must exceed min_goal_distance_m")
+            raise ConfigError("GridNav: max_goal_distance_m must exceed min_goal_distance_m")
         self.progress_reward = float(progress_reward)
         self.collision_penalty = _positive("collision_penalty", collision_penalty, allow_zero=True)
         self.goal_reward = _positive("goal_reward", goal_reward, allow_zero=True)

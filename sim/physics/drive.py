@@ -13,8 +13,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from sim.simulator import CONTROL_EVERY_STEPS, resolve_route
-from sim.world import PHYSICS_TIMESTEP_S, assemble_world, load_world
+from sim.physics.assembly import assemble_world
+from sim.physics.control import CONTROL_EVERY_STEPS, RouteController, resolve_route
+from sim.physics.robot import Crawler, CrawlerParams
+from sim.physics.world import PHYSICS_TIMESTEP_S, load_world
 
 __all__ = ["DriveReport", "drive_route"]
 
@@ -54,7 +56,6 @@ def drive_route(world: str, route: str | None = None, *, seed: int = 0, speed_mp
     controller reports done or after ``timeout_s`` (default: twice the route length at
     ``speed_mps`` plus 30 s).
     """
-    from sim.robot import Crawler, CrawlerParams, RouteController
 
     desc = load_world(world, seed=seed)
     if waypoints is None:

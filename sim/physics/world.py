@@ -1,4 +1,4 @@
-"""World assembly: a bundled world generator or a user MJCF file, plus robot and pedestrians -> MjModel.
+"""Worlds: a bundled world generator or a user MJCF file -> WorldDescription; compiling; the ground probe.
 
 Bundled worlds are Python generators in the repository's ``worlds/`` folder: a module
 ``worlds/<name>.py`` exposing ``build(seed: int) -> WorldDescription``. A user world is an
@@ -21,76 +21,30 @@ clipped to [0.02, 1]; a bundled world can override it per object.
 """
 from __future__ import annotations
 
-import importlib.util
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+import worlds as _worlds
 from legosm.errors import WorldError
-
-from sim.lidar import GROUND_GROUP
-
-WORLDS_DIR = Path(__file__).resolve().parent.parent / "worlds"
+from sim.physics.description import AssembledWorld, WorldDescription
+from sim.physics.groups import COLLIDER_GROUP, GROUND_GROUP
 
 PHYSICS_TIMESTEP_S = 0.002
-COLLIDER_GROUP = 5  # invisible collision proxies (physics only)
 
-__all__ = ["WORLDS_DIR", "PHYSICS_TIMESTEP_S", "COLLIDER_GROUP", "WorldDescription", "AssembledWorld",
-           "bundled_world_names", "load_world", "assemble_world", "compile_static"]
+__all__ = ["PHYSICS_TIMESTEP_S", "bundled_world_names", "load_world", "compile_static", "compile_spec", "classify_geoms", "ground_height"]
 
 
 def bundled_world_names() -> list[str]:
-    """Names of the bundled worlds (the generator modules in ``worlds/``)."""
-    return sorted(p.stem for p in WORLDS_DIR.glob("*.py") if not p.stem.startswith("_"))
-
-
-@dataclass
-class WorldDescription:
-    """A static world before the robot and people are added.
-
-    ``spec``: the MjSpec (world frame, metres); ``classes``: object name -> class
-    (objects not listed are static); ``start``: default robot start (x, y, yaw rad);
-    ``routes``: named waypoint lists (N, 2); ``reflectivity``: object name -> 0..1 override.
-    """
-
-    name: str
-    spec: mujoco.MjSpec
-    classes: dict[str, str] = field(default_factory=dict)
-    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    routes: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
-    reflectivity: dict[str, float] = field(default_factory=dict)
-    info: dict = field(default_factory=dict)
-
-
-@dataclass
-class AssembledWorld:
-    """The compiled bench: model, data and the per-geom truth tables the LiDAR and truth use."""
-
-    name: str
-    model: mujoco.MjModel
-    data: mujoco.MjData
-    objects: dict[int, dict]  # object id -> {name, class}
-    geom_object: np.ndarray  # (ngeom,) int32 object id, -1 for robot geoms
-    geom_reflectivity: np.ndarray  # (ngeom,) float64
-    description: WorldDescription
-
-    def geom_classes(self) -> np.ndarray:
-        """(ngeom,) object class of every geom ("static", "ground", "dynamic"; "" for robot geoms)."""
-        out = np.full(self.model.ngeom, "", dtype=object)
-        ok = self.geom_object >= 0
-        out[ok] = [self.objects[int(o)]["class"] for o in self.geom_object[ok]]
-        return out
+    """Names of the bundled worlds (the generator modules of the :mod:`worlds` package)."""
+    return _worlds.names()
 
 
 def _load_generator(name: str):
-    path = WORLDS_DIR / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(f"legosm_worlds_{name}", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _worlds.generator(name)
     if not hasattr(module, "build"):
-        raise WorldError(f"{path}: a world generator must define build(seed) -> WorldDescription")
+        raise WorldError(f"{module.__file__}: a world generator must define build(seed) -> WorldDescription")
     return module
 
 
@@ -132,7 +86,7 @@ def _default_class(model: mujoco.MjModel, g: int, key: str) -> str:
     return "static"
 
 
-def _classify(model: mujoco.MjModel, desc: WorldDescription, robot_prefix: str, ped_names):
+def classify_geoms(model: mujoco.MjModel, desc: WorldDescription, robot_prefix: str, ped_names):
     """Object id, class and reflectivity of every geom; moves ground geoms to GROUND_GROUP."""
     geom_object = np.full(model.ngeom, -1, dtype=np.int32)
     refl = np.full(model.ngeom, 0.5)
@@ -159,13 +113,15 @@ def _classify(model: mujoco.MjModel, desc: WorldDescription, robot_prefix: str, 
     return geom_object, objects, refl
 
 
-def ground_height(model: mujoco.MjModel, data: mujoco.MjData, xy: np.ndarray, top_z: float = 1000.0) -> np.ndarray:
-    """(N,) height of the ground-class surface under each world (x, y); NaN where there is none.
+def ground_height(model: mujoco.MjModel, data: mujoco.MjData, xy: np.ndarray, top_z: float = 1000.0,
+                  groups=None) -> np.ndarray:
+    """(N,) height of the ground under each world (x, y) (metres, world z); NaN where there is none.
 
-    Vertical rays from ``top_z`` see only GROUND_GROUP geoms, so roofs and ceilings are ignored.
+    The bench's one ground probe: vertical rays cast down from ``top_z`` that see only the geom
+    ``groups`` (default: GROUND_GROUP, so roofs and ceilings are ignored).
     """
     mask = np.zeros(6, dtype=np.uint8)
-    mask[GROUND_GROUP] = 1
+    mask[[GROUND_GROUP] if groups is None else list(groups)] = 1
     down = np.array([0.0, 0.0, -1.0])
     geomid = np.zeros(1, dtype=np.int32)
     out = np.full(len(xy), np.nan)
@@ -176,53 +132,17 @@ def ground_height(model: mujoco.MjModel, data: mujoco.MjData, xy: np.ndarray, to
     return out
 
 
-def assemble_world(desc: WorldDescription, robot_start=None, crawler_params=None, people=None,
-                   robot_prefix: str = "crawler/"):
-    """Add the crawler and pedestrians to ``desc`` and compile.
-
-    The crawler is placed level, 5 mm above the highest ground point under its footprint
-    (ground = objects of class ``ground``). Returns ``(AssembledWorld, Pedestrians | None)``.
-    ``robot_start`` = (x, y, yaw) or the world's default start; ``people`` = list of
-    :class:`sim.pedestrians.PedestrianSpec`.
-    """
-    from sim.pedestrians import Pedestrians
-    from sim.robot import CrawlerParams, add_crawler
-
-    spec = desc.spec
-    x, y, yaw = robot_start if robot_start is not None else desc.start
-    # Find the ground under the robot's footprint on the world alone.
-    static = compile_static(desc)
-    bare, bare_data = static.model, static.data
-    c, s = np.cos(yaw), np.sin(yaw)
-    corners = np.array([[0.0, 0.0], [0.6, 0.39], [0.6, -0.39], [-0.6, 0.39], [-0.6, -0.39]])
-    z = ground_height(bare, bare_data, np.array([x, y]) + corners @ np.array([[c, s], [-s, c]]))
-    if np.all(np.isnan(z)):
-        raise WorldError(f"world {desc.name!r}: no ground-class surface under the robot start ({x:.2f}, {y:.2f})")
-    add_crawler(spec, x, y, yaw, crawler_params or CrawlerParams(), z=float(np.nanmax(z)) + 0.005)
-    peds = Pedestrians(people) if people else None
-    ped_names = peds.add_to_spec(spec) if peds else []
-    model = _compile(spec, desc.name)
-    data = mujoco.MjData(model)
-    geom_object, objects, refl = _classify(model, desc, robot_prefix, set(ped_names))
-    mujoco.mj_forward(model, data)
-    if peds:
-        peds.bind(model, data)
-    world = AssembledWorld(name=desc.name, model=model, data=data, objects=objects, geom_object=geom_object,
-                           geom_reflectivity=refl, description=desc)
-    return world, peds
-
-
 def compile_static(desc: WorldDescription) -> AssembledWorld:
     """The world alone (no robot, no pedestrians), compiled, kinematics done: for ground truth."""
-    model = _compile(desc.spec.copy(), desc.name)
+    model = compile_spec(desc.spec.copy(), desc.name)
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
-    geom_object, objects, refl = _classify(model, desc, "crawler/", ())
+    geom_object, objects, refl = classify_geoms(model, desc, "crawler/", ())
     return AssembledWorld(name=desc.name, model=model, data=data, objects=objects, geom_object=geom_object,
                           geom_reflectivity=refl, description=desc)
 
 
-def _compile(spec: mujoco.MjSpec, name: str) -> mujoco.MjModel:
+def compile_spec(spec: mujoco.MjSpec, name: str) -> mujoco.MjModel:
     try:
         return spec.compile()
     except Exception as exc:

@@ -16,8 +16,8 @@ import mujoco
 import numpy as np
 
 from legosm.errors import ConfigError
-
-from sim.lidar import DYNAMIC_GROUP
+from sim.physics.groups import DYNAMIC_GROUP
+from sim.physics.world import ground_height
 
 __all__ = ["PedestrianSpec", "Pedestrians", "expand_pedestrians"]
 
@@ -139,7 +139,6 @@ class Pedestrians:
 
     def _sample_floor(self, line: _Polyline):
         """Floor height along the path every ~0.25 m: (s0, ds, [z...])."""
-        from sim.world import ground_height
 
         s = np.linspace(0.0, line.length, max(2, int(line.length / 0.25) + 1))
         xy = np.array([line.at(sk)[0] for sk in s])
