@@ -25,8 +25,10 @@ ROOT = Path(__file__).resolve().parents[1]
 RUNS = [("narrow_corridor_short", 0), ("narrow_corridor_short", 1), ("loop_corridor_return_short", 0),
         ("loop_corridor_short_vehicle", 3), ("loop_corridor_short", 0), ("simple_loop_short", 0),
         ("parking_garage_short", 0), ("mine_roadway_short", 0), ("calibration_room", 0)]
-# Wall-clock figures: they differ run to run by nature.
-TIMING_KEYS = ("scans_per_s", "sim_realtime_factor", "wall", "time_s", "_ms", "per_s", "seconds", "rss")
+# Wall-clock figures: they differ run to run by nature (the registry's timing metrics, phase times, and any key
+# that names a duration or a rate of the machine).
+TIMING_KEYS = ("scans_per_s", "sim_realtime_factor", "wall", "time_s", "_ms", "per_s", "seconds", "rss",
+               "map_build_s", "map_score_s", "phase_s.")
 PRODUCTS = ("trajectory.tum", "odometry.tum", "loops.csv", "map.pcd", "octomap.bt", "grid.pgm", "grid.yaml",
             "ground_truth.tum", "truth_grid.pgm")
 
@@ -90,13 +92,20 @@ def main(argv=None) -> int:
     ap.add_argument("--compare", type=Path, help="a stored snapshot to compare against")
     ap.add_argument("--module", default="sim.bench.cli", help="the bench CLI module (default sim.bench.cli)")
     ap.add_argument("--runs", nargs="*", help="NAME@SEED ... (default: the CI scenarios and one per world)")
+    ap.add_argument("--snapshot", type=Path, help="compare this stored snapshot instead of running")
     args = ap.parse_args(argv)
     runs = RUNS if not args.runs else [(r.split("@")[0], int(r.split("@")[1])) for r in args.runs]
-    snap = snapshot(args.module, runs)
+    if args.snapshot:
+        snap = {run: {"metrics": {k: v for k, v in r["metrics"].items() if not _is_timing(k)}, "files": r["files"]}
+                for run, r in json.loads(args.snapshot.read_text()).items()}
+    else:
+        snap = snapshot(args.module, runs)
     if args.write:
         args.write.write_text(json.dumps(snap, indent=1, sort_keys=True))
     if args.compare:
-        diffs = compare(json.loads(args.compare.read_text()), snap)
+        before = {run: {"metrics": {k: v for k, v in r["metrics"].items() if not _is_timing(k)}, "files": r["files"]}
+                  for run, r in json.loads(args.compare.read_text()).items()}
+        diffs = compare(before, snap)
         n = sum(len(v["metrics"]) + len(v["files"]) for v in snap.values())
         print(f"{len(snap)} runs, {n} metrics and files compared: {len(diffs)} differ")
         for d in diffs:

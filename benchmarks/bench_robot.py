@@ -16,7 +16,8 @@ import time
 import mujoco
 import numpy as np
 
-from sim.physics.control import RouteController, distance_to_polyline
+from legosm.polyline import distance_to_polyline
+from sim.physics.control import RouteController
 from sim.physics.robot import Crawler, CrawlerParams, add_crawler
 from sim.physics.world import PHYSICS_TIMESTEP_S
 

@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from legosm.errors import GraphError
-
 from legosm.config import BackendConfig
+from legosm.errors import GraphError
 from legosm.types import is_se3, se3_inverse
 
 __all__ = ["PoseGraph"]

@@ -9,13 +9,12 @@ cross-field problems raise :class:`~legosm.errors.ConfigError`. Units are in the
 """
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Literal
 
-import pydantic
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from legosm.errors import ConfigError
+from legosm.strict_yaml import StrictModel, merge_into, read_yaml_file, validate_model
 
 __all__ = [
     "ProjectionConfig", "GroundConfig", "SegmentationConfig", "FeatureConfig", "DeskewConfig",
@@ -25,8 +24,7 @@ __all__ = [
 ]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+_Strict = StrictModel
 
 
 class ProjectionConfig(_Strict):
@@ -494,7 +492,8 @@ class LegoSMConfig(_Strict):
             return self
         if not isinstance(overrides, dict):
             raise ConfigError(f"{source}: expected a mapping of config sections, got {type(overrides).__name__}")
-        merged = _merge(self.model_dump(), overrides)
+        merged = self.model_dump()
+        merge_into(merged, overrides)
         return _validate(merged, source)
 
     @classmethod
@@ -502,50 +501,21 @@ class LegoSMConfig(_Strict):
         return load_config(path)
 
 
-def _merge(base: dict, over: dict) -> dict:
-    out = dict(base)
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = v
-    return out
-
-
-def _validate(data: dict, source: str) -> LegoSMConfig:
-    try:
-        return LegoSMConfig.model_validate(data)
-    except pydantic.ValidationError as e:
-        err = e.errors()[0]
-        where = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        if err["type"] == "extra_forbidden":
-            parent = LegoSMConfig
-            for part in err["loc"][:-1]:
-                parent = parent.model_fields[part].annotation
-            valid = ", ".join(parent.model_fields)
-            raise ConfigError(f"{source}: unknown key '{where}'; valid keys here: {valid}") from None
-        raise ConfigError(f"{source}: {where}: {err['msg']}") from None
+def _validate(data: dict, source: str, root=None) -> LegoSMConfig:
+    return validate_model(LegoSMConfig, data, source, ConfigError, root=root)
 
 
 def read_overrides(path) -> dict:
     """The mapping of config overrides in the YAML file at ``path`` ({} when empty); one-line ConfigError."""
-    import yaml
-
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise ConfigError(f"{path}: cannot read config: {e.strerror or e}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        line = f" line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}:{line} not valid YAML: {getattr(e, 'problem', e)}") from None
-    return {} if data is None else data
+    return read_yaml_file(path, ConfigError, what="config file")[1]
 
 
 def load_config(path) -> LegoSMConfig:
-    """Defaults overridden by the YAML file at ``path``; one-line ConfigError on any problem."""
-    data = read_overrides(path)
-    return LegoSMConfig().with_overrides(data, source=str(path)) if data else LegoSMConfig()
+    """Defaults overridden by the YAML file at ``path``; one-line ConfigError ``<file>:<line>: <key>: <problem>``
+    on any problem."""
+    root, data = read_yaml_file(path, ConfigError, what="config file")
+    if not data:
+        return LegoSMConfig()
+    merged = LegoSMConfig().model_dump()
+    merge_into(merged, data)
+    return _validate(merged, str(path), root)

@@ -2,10 +2,15 @@
 
 Per scan: validate -> range image -> ground -> segmentation -> features -> deskew ->
 two-step odometry -> (every ``mapping.interval_s``) scan-to-map refinement, keyframes,
-iSAM2 and loop closure. Poses are ``T_world_lidar`` (4x4, metres). The outputs' world frame
-(``trajectory()``, ``odometry()``, ``map_keyframes()``) is the lidar frame of the first scan at its stamp
-(or ``initial_pose``); internally (``Estimate`` poses, keyframes, loops) it is that scan's frame at the deskew
-reference time, ``T_out`` apart. Scans are processed deterministically in call order.
+iSAM2 and loop closure. Poses are 4x4 transforms, metres. The outputs' world frame
+(``trajectory()``, ``odometry()``, ``map_keyframes()``, ``world_pose(est)``) is the lidar frame of the first
+scan at its stamp (or ``initial_pose``); internally (``Estimate.T_slam_lidar``, keyframes, loops) the *SLAM
+frame* is that scan's frame at the deskew reference time, ``T_out`` apart. Scans are processed
+deterministically in call order.
+
+Parts: :class:`legosm.stage_timer.StageTimer` (stage times), :class:`legosm.keyframes.KeyframeStore`
+(keyframes and poses anchored to them), :class:`legosm.map_recorder.MapKeyframeRecorder` (clouds for the map
+products), :class:`ScanTrack` (the per-scan history).
 """
 from __future__ import annotations
 
@@ -23,13 +28,16 @@ from legosm.frontend.ground import ground_rows_for, mark_ground
 from legosm.frontend.odometry import ScanToScanOdometry
 from legosm.frontend.projection import decimated, project, rows_of
 from legosm.frontend.segmentation import segment
+from legosm.keyframes import Anchor, KeyframeStore
 from legosm.lie import orthonormalize, pose_distance
+from legosm.map_recorder import MapKeyframeRecorder
 from legosm.mapping import LocalMap, ScanToMapMatcher, VoxelLocalMap, keyframe_due
 from legosm.sensors import SensorSpec, sensor_preset
+from legosm.stage_timer import ScanTimes, StageTimer
 from legosm.types import SCAN_DTYPE, Keyframe, Trajectory, se3_inverse
 from legosm.voxel import voxel_downsample
 
-__all__ = ["Estimate", "LegoSM", "STAGES", "MAX_REJECTIONS"]
+__all__ = ["Estimate", "LegoSM", "STAGES", "MAX_REJECTIONS", "ScanTrack"]
 
 log = logging.getLogger("legosm")
 
@@ -42,14 +50,16 @@ STAGES = ("projection", "ground", "segmentation", "features", "deskew", "odometr
 
 @dataclass
 class Estimate:
-    """What :meth:`LegoSM.process` returns for one scan."""
+    """What :meth:`LegoSM.process` returns for one scan. Poses are at the scan's stamp, in the pipeline's
+    internal frames (see the module doc); :meth:`LegoSM.world_pose` gives the output world frame."""
 
     index: int
     stamp: float
-    T_world_lidar: np.ndarray
-    """Best current pose (mapping-corrected odometry), world frame."""
+    T_slam_lidar: np.ndarray
+    """Best current pose (mapping-corrected odometry) in the SLAM frame: the first scan's lidar frame at the
+    deskew reference time. Not yet loop-corrected by later loops (``trajectory()`` is)."""
     T_odom_lidar: np.ndarray
-    """Front-end scan-to-scan odometry, integrated from the first scan."""
+    """Front-end scan-to-scan odometry, integrated from the first scan (odometry frame = SLAM frame origin)."""
     mapped: bool = False
     keyframe: int | None = None
     """Id of the keyframe this scan started, if any."""
@@ -63,6 +73,34 @@ class Estimate:
     n_dropped_nonfinite: int = 0
     time_from_azimuth: bool = False
     timing_ms: dict = field(default_factory=dict)
+
+
+@dataclass
+class ScanTrack:
+    """The per-scan history: stamps (s), anchors (keyframe id, T_keyframe_lidar at the stamp), odometry poses
+    at the stamp, SLAM-frame poses at the deskew reference time, and the estimates."""
+
+    stamps: list[float] = field(default_factory=list)
+    anchors: list[Anchor] = field(default_factory=list)
+    odom: list[np.ndarray] = field(default_factory=list)
+    ref_world: list[np.ndarray] = field(default_factory=list)
+    estimates: list[Estimate] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.estimates)
+
+
+@dataclass
+class _ScanInput:
+    """What the mapping step takes from one scan: deskewed clouds (lidar frame, metres) and, for the
+    keyframe's non-ground cloud, the range image, its ground mask and the deskew motion."""
+
+    less_sharp: np.ndarray
+    less_flat: np.ndarray
+    outliers: np.ndarray
+    image: object
+    ground: np.ndarray
+    motion: np.ndarray | None
 
 
 class LegoSM:
@@ -109,25 +147,22 @@ class LegoSM:
             recent = c.mapping.local_map == "recent" or (c.mapping.local_map == "lego" and bool(self._detectors))
             self._local_map = LocalMap(c.mapping, recent=recent)
         self._graph = PoseGraph(c.backend)
-        self.keyframes: list[Keyframe] = []
+        self._store = KeyframeStore()
+        self.keyframes: list[Keyframe] = self._store.keyframes
         self.loops: list = []
-        self.estimates: list[Estimate] = []
-        self._stamps: list[float] = []
-        self._anchor: list[tuple[int, np.ndarray]] = []  # (keyframe id, T_keyframe_lidar) per scan
-        self._odom: list[np.ndarray] = []
+        self.track = ScanTrack()
+        self.estimates: list[Estimate] = self.track.estimates
+        self._map_recorder = MapKeyframeRecorder(c.maps)
         self._T_odom = np.eye(4)
         self._motion = np.eye(4)       # last scan-to-scan motion T_prev_cur
         self._motion_dt = 0.0
         self._T_aft = np.eye(4)        # last mapped pose, world frame
         self._T_odom_at_map = np.eye(4)
         self._T_ref_stamp = np.eye(4)  # pose at the stamp in the frame at the deskew reference time
-        self._ref_world: list[np.ndarray] = []  # T_world_lidar per scan at the deskew reference time
         self._last_map_stamp = -np.inf
-        self._map_last: tuple[np.ndarray, float] | None = None  # (pose, stamp) of the last map cloud
-        self._map_clouds: list = []  # (scan index, stamp, (keyframe id, T_keyframe_cloud), cloud) per map keyframe
         self._last_loop_stamp = -np.inf
         self._rejections = 0  # consecutive rejected odometry steps
-        self._timing: dict[str, list[float]] = {s: [] for s in STAGES}
+        self._timer = StageTimer(STAGES)
         self.counters = {"dropped_nonfinite": 0, "skipped_scans": 0, "time_from_azimuth": 0,
                          "degenerate_odometry": 0, "degenerate_mapping": 0, "mapped": 0,
                          "rejected_odometry": 0, "rejected_mapping": 0}
@@ -154,15 +189,15 @@ class LegoSM:
     def process(self, scan: np.ndarray, stamp: float) -> Estimate:
         """Register one scan (lidar frame, raw, stamp = sweep start in seconds)."""
         c = self.config
-        idx = len(self.estimates)
+        track = self.track
+        idx = len(track)
         stamp = float(stamp)
-        if self._stamps and stamp <= self._stamps[-1]:
-            raise ScanError(f"scan {idx}: stamp {stamp:.6f} is not after the previous one ({self._stamps[-1]:.6f})")
-        tm: dict[str, float] = {}
-        t_all = time.perf_counter()
+        if track.stamps and stamp <= track.stamps[-1]:
+            raise ScanError(f"scan {idx}: stamp {stamp:.6f} is not after the previous one ({track.stamps[-1]:.6f})")
+        tm = self._timer.scan()
         scan, dropped = self._clean(scan)
         self.counters["dropped_nonfinite"] += dropped
-        dt = stamp - self._stamps[-1] if self._stamps else 0.0
+        dt = stamp - track.stamps[-1] if track.stamps else 0.0
         period = self.sensor.period_s
 
         times, derived = point_times(scan, self.sensor, c.deskew)
@@ -175,83 +210,81 @@ class LegoSM:
             scan = scan[keep]
             scan["ring"] = rows[keep] // self._ring_stride
 
-        t0 = time.perf_counter()
-        image = project(scan, self.sensor, c.projection)
-        tm["projection"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        ground = mark_ground(image, self.sensor, c.ground)
-        tm["ground"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        cloud = segment(image, ground, self.ground_rows, c.segmentation, self.sensor)
-        tm["segmentation"] = time.perf_counter() - t0
+        with tm.stage("projection"):
+            image = project(scan, self.sensor, c.projection)
+        with tm.stage("ground"):
+            ground = mark_ground(image, self.sensor, c.ground)
+        with tm.stage("segmentation"):
+            cloud = segment(image, ground, self.ground_rows, c.segmentation, self.sensor)
         if len(cloud.xyz) < 20:
-            return self._skip(idx, stamp, dt, len(scan), dropped, derived, tm, t_all)
-        t0 = time.perf_counter()
-        feats = extract_features(cloud, c.features)
-        tm["features"] = time.perf_counter() - t0
+            return self._skip(Estimate(index=idx, stamp=stamp, T_slam_lidar=np.eye(4), T_odom_lidar=np.eye(4),
+                                       skipped=True, n_points=len(scan), n_dropped_nonfinite=dropped,
+                                       time_from_azimuth=derived), dt, tm)
+        with tm.stage("features"):
+            feats = extract_features(cloud, c.features)
 
         # Deskew the features for odometry with the recent mean velocity (constant velocity model).
-        t0 = time.perf_counter()
-        prior = self._deskew_motion() if c.deskew.enabled else None
-        sharp, flat = self._deskew_idx(cloud, feats.sharp, prior), self._deskew_idx(cloud, feats.flat, prior)
-        walls = None
-        if c.odometry.wall_planes:
-            ng = ~feats.less_flat_ground
-            walls = self._deskew(feats.less_flat_xyz[ng], feats.less_flat_time_s[ng], prior)
-        tm["deskew"] = time.perf_counter() - t0
+        with tm.stage("deskew"):
+            prior = self._deskew_motion() if c.deskew.enabled else None
+            sharp, flat = self._deskew_idx(cloud, feats.sharp, prior), self._deskew_idx(cloud, feats.flat, prior)
+            walls = None
+            if c.odometry.wall_planes:
+                ng = ~feats.less_flat_ground
+                walls = self._deskew(feats.less_flat_xyz[ng], feats.less_flat_time_s[ng], prior)
 
-        t0 = time.perf_counter()
-        degenerate_odom = False
-        if self._odometry.has_reference:
-            guess = motion_per_period(self._motion, self._motion_dt, dt)
-            # No gate while the motion is unknown (first registration: the guess is zero motion, whatever the
-            # speed) or after MAX_REJECTIONS in a row (the velocity estimate is stale, not every solve wrong).
-            gate = self._motion_dt > 0 and self._rejections < MAX_REJECTIONS
-            res = self._odometry.register(sharp, flat, guess, walls, gate=gate)
-            T_prev_cur = res.T_prev_cur
-            degenerate_odom = any(res.degenerate)
-            if res.info.get("rejected"):
-                self._rejections += 1
-                self._reject("odometry", idx, stamp, "odometry step far from the constant-velocity guess")
+        with tm.stage("odometry"):
+            degenerate_odom = False
+            if self._odometry.has_reference:
+                guess = motion_per_period(self._motion, self._motion_dt, dt)
+                # No gate while the motion is unknown (first registration: the guess is zero motion, whatever the
+                # speed) or after MAX_REJECTIONS in a row (the velocity estimate is stale, not every solve wrong).
+                gate = self._motion_dt > 0 and self._rejections < MAX_REJECTIONS
+                res = self._odometry.register(sharp, flat, guess, walls, gate=gate)
+                T_prev_cur = res.T_prev_cur
+                degenerate_odom = any(res.degenerate)
+                if res.info.get("rejected"):
+                    self._rejections += 1
+                    self._reject("odometry", idx, stamp, "odometry step far from the constant-velocity guess")
+                else:
+                    self._rejections = 0
             else:
-                self._rejections = 0
-        else:
-            T_prev_cur = np.eye(4)
-        self._T_odom = orthonormalize(self._T_odom @ T_prev_cur)
-        if self._stamps:
-            self._motion, self._motion_dt = T_prev_cur, dt
-        tm["odometry"] = time.perf_counter() - t0
+                T_prev_cur = np.eye(4)
+            self._T_odom = orthonormalize(self._T_odom @ T_prev_cur)
+            if track.stamps:
+                self._motion, self._motion_dt = T_prev_cur, dt
 
         # The clouds that are kept (next odometry reference, mapping) use the same motion, except
         # while there is no map-corrected history yet: then this scan's odometry is the best guess.
-        t0 = time.perf_counter()
-        motion = prior
-        if c.deskew.enabled and len(self._ref_world) < 2:
-            motion = motion_per_period(self._motion, self._motion_dt, period)
-        less_sharp = self._deskew_idx(cloud, feats.less_sharp, motion)
-        less_flat = self._deskew(feats.less_flat_xyz, feats.less_flat_time_s, motion)
-        outliers = self._deskew(cloud.outlier_xyz, cloud.outlier_time_s, motion)
-        self._odometry.set_reference(less_sharp, cloud.ring[feats.less_sharp], less_flat, feats.less_flat_ring,
-                                     feats.less_flat_ground)
-        tm["deskew"] += time.perf_counter() - t0
+        with tm.stage("deskew"):
+            motion = prior
+            if c.deskew.enabled and len(track.ref_world) < 2:
+                motion = motion_per_period(self._motion, self._motion_dt, period)
+            kept = _ScanInput(less_sharp=self._deskew_idx(cloud, feats.less_sharp, motion),
+                              less_flat=self._deskew(feats.less_flat_xyz, feats.less_flat_time_s, motion),
+                              outliers=self._deskew(cloud.outlier_xyz, cloud.outlier_time_s, motion),
+                              image=image, ground=ground, motion=motion)
+            self._odometry.set_reference(kept.less_sharp, cloud.ring[feats.less_sharp], kept.less_flat,
+                                         feats.less_flat_ring, feats.less_flat_ground)
 
         # Internal poses are at the deskew reference time; outputs at the stamp.
         self._T_ref_stamp = reference_to_stamp(motion, c.deskew.reference) if motion is not None else np.eye(4)
         if idx == 1:
             self._fix_first_stamp()
-        est = Estimate(index=idx, stamp=stamp, T_world_lidar=np.eye(4), T_odom_lidar=self._T_odom @ self._T_ref_stamp,
+        est = Estimate(index=idx, stamp=stamp, T_slam_lidar=np.eye(4), T_odom_lidar=self._T_odom @ self._T_ref_stamp,
                        degenerate_odometry=degenerate_odom, n_points=len(scan), n_dropped_nonfinite=dropped,
                        time_from_azimuth=derived)
         # The first scan has no motion estimate to deskew it, so mapping (and keyframe 0) starts
         # with the second: a crawler moving 0.6 m/s smears the first sweep by 6 cm.
-        if self._stamps and stamp - self._last_map_stamp >= c.mapping.interval_s - 1e-6:
-            self._map(est, stamp, idx, less_sharp, less_flat, outliers, tm, (image, ground, motion))
+        if track.stamps and stamp - self._last_map_stamp >= c.mapping.interval_s - 1e-6:
+            self._map(est, kept, tm)
         T_ref = orthonormalize(self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom)
-        self._ref_world.append(T_ref)
+        track.ref_world.append(T_ref)
         if c.maps.enabled and est.mapped:
-            self._map_cloud(idx, stamp, T_ref, image, motion)
-        est.T_world_lidar = T_ref @ self._T_ref_stamp
-        return self._finish(est, tm, t_all)
+            keep = image.valid & (image.range_m <= c.maps.max_range_m)
+            self._map_recorder.offer(idx, stamp, T_ref, lambda: self._deskew(image.xyz[keep], image.time_s[keep],
+                                                                              motion), self._store)
+        est.T_slam_lidar = T_ref @ self._T_ref_stamp
+        return self._finish(est, tm)
 
     def _thinned(self, surf: np.ndarray) -> np.ndarray:
         """The scan's surf cloud for matching, at most about ``mapping.max_scan_surfs`` points: a coarser voxel leaf
@@ -269,10 +302,10 @@ class LegoSM:
         14 m/s) put every output half a sweep of travel (0.7 m) off."""
         E = self._T_ref_stamp  # this scan's motion model is the best estimate of scan 0's
         self.T_out = self.T_world_slam @ se3_inverse(E)
-        e0 = self.estimates[0]
-        e0.T_world_lidar, e0.T_odom_lidar = E.copy(), E.copy()
-        self._odom[0] = E.copy()
-        self._anchor[0] = self._anchor_of(E)
+        e0 = self.track.estimates[0]
+        e0.T_slam_lidar, e0.T_odom_lidar = E.copy(), E.copy()
+        self.track.odom[0] = E.copy()
+        self.track.anchors[0] = self._store.anchor_of(E)
 
     def _reject(self, what: str, idx: int, stamp: float, why: str) -> None:
         """Count a rejected estimate; warn on the first of each kind and every 100th."""
@@ -291,11 +324,12 @@ class LegoSM:
         own noisy motion feeds the error back with gain about -1 (a period-2 oscillation of 2 cm
         lateral / 0.3 deg yaw per scan was measured on loop_corridor_short).
         """
-        w = min(self.config.deskew.motion_window, len(self._ref_world) - 1)
+        ref, stamps = self.track.ref_world, self.track.stamps
+        w = min(self.config.deskew.motion_window, len(ref) - 1)
         if w < 1:
             return motion_per_period(self._motion, self._motion_dt, self.sensor.period_s)
-        a, b = self._ref_world[-1 - w], self._ref_world[-1]
-        dt = self._stamps[-1] - self._stamps[-1 - w]
+        a, b = ref[-1 - w], ref[-1]
+        dt = stamps[-1] - stamps[-1 - w]
         return motion_per_period(orthonormalize(se3_inverse(a) @ b), dt, self.sensor.period_s)
 
     def _deskew_idx(self, cloud, idx, motion):
@@ -306,148 +340,120 @@ class LegoSM:
             return np.asarray(xyz, dtype=np.float64)
         return deskew_points(xyz, time_s, motion, self.sensor.period_s, self.config.deskew.reference)
 
-    def _nonground(self, image, ground, motion) -> np.ndarray:
+    def _nonground(self, kept: _ScanInput) -> np.ndarray:
         """Every non-ground point of the range image, deskewed, voxelised at the detectors' leaf (float32)."""
-        keep = image.valid & ~ground
-        xyz = self._deskew(image.xyz[keep], image.time_s[keep], motion)
+        keep = kept.image.valid & ~kept.ground
+        xyz = self._deskew(kept.image.xyz[keep], kept.image.time_s[keep], kept.motion)
         return voxel_downsample(xyz, self._points_leaf).astype(np.float32)
 
-    def _map_cloud(self, idx: int, stamp: float, T_ref: np.ndarray, image, motion) -> None:
-        """Keep the whole deskewed cloud of this scan for the map products when it is ``maps.keyframe_spacing_m``
-        or ``maps.keyframe_interval_s`` from the last one kept; anchored to the latest keyframe (loops move it)."""
-        mc = self.config.maps
-        if self._map_last is not None:
-            T_last, t_last = self._map_last
-            if pose_distance(T_last, T_ref)[0] < mc.keyframe_spacing_m and stamp - t_last < mc.keyframe_interval_s:
-                return
-        self._map_last = (T_ref.copy(), stamp)
-        keep = image.valid & (image.range_m <= mc.max_range_m)
-        xyz = self._deskew(image.xyz[keep], image.time_s[keep], motion)
-        cloud = voxel_downsample(xyz, mc.keyframe_leaf_m).astype(np.float32)
-        self._map_clouds.append((idx, stamp, self._anchor_of(T_ref), cloud))
-
-    def _anchor_of(self, T: np.ndarray) -> tuple[int, np.ndarray]:
-        """(latest keyframe id, T_keyframe_pose) so the pose follows that keyframe's corrections; (-1, T) before
-        the first keyframe."""
-        if self.keyframes:
-            kf = self.keyframes[-1]
-            return kf.id, se3_inverse(kf.T_world_lidar) @ T
-        return -1, T.copy()
-
-    def _resolve(self, anchors) -> np.ndarray:
-        """(N, 4, 4) world poses of (keyframe id, relative pose) anchors under the current keyframe poses."""
-        out = np.empty((len(anchors), 4, 4))
-        for i, (k, rel) in enumerate(anchors):
-            out[i] = rel if k < 0 else self.keyframes[k].T_world_lidar @ rel
-        return self.T_out @ out
-
     def map_keyframes(self):
-        """The map keyframes under their current (loop-corrected) poses (:class:`legosm.maps.MapKeyframes`)."""
-        from legosm.maps.pointcloud import MapKeyframes
+        """The map keyframes under their current (loop-corrected) poses, output world frame
+        (:class:`legosm.maps.MapKeyframes`)."""
+        return self._map_recorder.map_keyframes(self._store, self.T_out)
 
-        poses = self._resolve([m[2] for m in self._map_clouds])
-        return MapKeyframes.from_clouds([m[0] for m in self._map_clouds], [m[1] for m in self._map_clouds], poses,
-                                        [m[3] for m in self._map_clouds])
+    def world_pose(self, est: Estimate) -> np.ndarray:
+        """``est``'s pose T_world_lidar in the output world frame (``initial_pose`` applied), as estimated at its
+        scan (``trajectory()`` has the loop-corrected ones)."""
+        return self.T_out @ est.T_slam_lidar
 
-    def _map(self, est, stamp, idx, less_sharp, less_flat, outliers, tm, raw) -> None:
+    def _map(self, est: Estimate, kept: _ScanInput, tm: ScanTimes) -> None:
         c = self.config
-        t0 = time.perf_counter()
-        guess = self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom
-        corner = voxel_downsample(less_sharp, c.mapping.corner_leaf_m)
-        surf = voxel_downsample(np.concatenate([voxel_downsample(less_flat, c.mapping.surf_leaf_m),
-                                                voxel_downsample(outliers, c.mapping.surf_leaf_m)]),
-                                c.mapping.surf_leaf_m)
-        T = guess
-        if self.keyframes:
-            cm, sm, changed = self._local_map.build(self.keyframes, guess[:3, 3])
-            if changed:
-                self._matcher.set_map(cm, sm)
-            res = self._matcher.refine(corner, self._thinned(surf), guess,
-                                       pose_distance(self._T_odom_at_map, self._T_odom))
-            T = res.T_world_lidar
-            est.degenerate_mapping = res.degenerate
-            if res.rejected:
-                self._reject("mapping", idx, stamp, "scan-to-map correction beyond the gate")
-        self._T_aft, self._T_odom_at_map, self._last_map_stamp = orthonormalize(T), self._T_odom.copy(), stamp
-        T = self._T_aft
-        est.mapped = True
-        tm["mapping"] = time.perf_counter() - t0
+        idx, stamp = est.index, est.stamp
+        with tm.stage("mapping"):
+            guess = self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom
+            corner = voxel_downsample(kept.less_sharp, c.mapping.corner_leaf_m)
+            surf = voxel_downsample(np.concatenate([voxel_downsample(kept.less_flat, c.mapping.surf_leaf_m),
+                                                    voxel_downsample(kept.outliers, c.mapping.surf_leaf_m)]),
+                                    c.mapping.surf_leaf_m)
+            T = guess
+            if self.keyframes:
+                cm, sm, changed = self._local_map.build(self.keyframes, guess[:3, 3])
+                if changed:
+                    self._matcher.set_map(cm, sm)
+                res = self._matcher.refine(corner, self._thinned(surf), guess,
+                                           pose_distance(self._T_odom_at_map, self._T_odom))
+                T = res.T_world_lidar
+                est.degenerate_mapping = res.degenerate
+                if res.rejected:
+                    self._reject("mapping", idx, stamp, "scan-to-map correction beyond the gate")
+            self._T_aft, self._T_odom_at_map, self._last_map_stamp = orthonormalize(T), self._T_odom.copy(), stamp
+            T = self._T_aft
+            est.mapped = True
 
-        t0 = time.perf_counter()
-        last = self.keyframes[-1].T_world_lidar if self.keyframes else None
-        if keyframe_due(last, T, c.mapping):
-            k = len(self.keyframes)
-            self._graph.add_keyframe(k, T)
-            self._graph.update()
-            T = self._graph.pose(k)
-            points = self._nonground(*raw) if self._points_leaf else None
-            self.keyframes.append(Keyframe(id=k, scan_index=idx, stamp=stamp, T_world_lidar=T,
-                                           corner=corner.astype(np.float32), surf=surf.astype(np.float32),
-                                           points=points))
-            self._T_aft = T
-            est.keyframe = k
-        tm["backend"] = time.perf_counter() - t0
+        with tm.stage("backend"):
+            last = self._store.last.T_world_lidar if self.keyframes else None
+            if keyframe_due(last, T, c.mapping):
+                k = len(self.keyframes)
+                self._graph.add_keyframe(k, T)
+                self._graph.update()
+                T = self._graph.pose(k)
+                points = self._nonground(kept) if self._points_leaf else None
+                self._store.add(Keyframe(id=k, scan_index=idx, stamp=stamp, T_world_lidar=T,
+                                         corner=corner.astype(np.float32), surf=surf.astype(np.float32),
+                                         points=points))
+                self._T_aft = T
+                est.keyframe = k
 
         if est.keyframe is not None and self._detectors and stamp - self._last_loop_stamp >= c.loop.interval_s:
-            t0 = time.perf_counter()
-            self._last_loop_stamp = stamp
-            for det in self._detectors:  # independent sources: each may add its closure
-                t_det = time.perf_counter()
-                loop = det.detect(self.keyframes)
-                self.counters[f"{det.method}_ms"] = (self.counters.get(f"{det.method}_ms", 0.0)
-                                                     + 1e3 * (time.perf_counter() - t_det))
-                if loop is not None:
-                    self._graph.add_loop(loop.query, loop.match, loop.T_query_match, loop.fitness_m2,
-                                         robust=getattr(det, "robust", None))
-                    self.loops.append((idx, loop))
-                    est.loop = est.loop or loop
-            if est.loop is not None:
-                self._graph.update()
-                self._correct_poses()
-            tm["loop"] = time.perf_counter() - t0
+            with tm.stage("loop"):
+                self._detect_loops(est)
+
+    def _detect_loops(self, est: Estimate) -> None:
+        """Run every detector on the keyframes (independent sources: each may add its closure); correct the
+        poses when one is accepted."""
+        self._last_loop_stamp = est.stamp
+        for det in self._detectors:
+            t_det = time.perf_counter()
+            loop = det.detect(self.keyframes)
+            self.counters[f"{det.method}_ms"] = (self.counters.get(f"{det.method}_ms", 0.0)
+                                                 + 1e3 * (time.perf_counter() - t_det))
+            if loop is not None:
+                self._graph.add_loop(loop.query, loop.match, loop.T_query_match, loop.fitness_m2,
+                                     robust=getattr(det, "robust", None))
+                self.loops.append((est.index, loop))
+                est.loop = est.loop or loop
+        if est.loop is not None:
+            self._graph.update()
+            self._correct_poses()
 
     def _correct_poses(self) -> None:
         """After a loop: every keyframe takes its new estimate; the local map is rebuilt."""
         poses = self._graph.poses()
-        for kf, T in zip(self.keyframes, poses):
-            kf.T_world_lidar = T
+        self._store.set_poses(poses)
         self._local_map.clear()
         self._matcher.set_map(np.zeros((0, 3)), np.zeros((0, 3)))
         self._T_aft = poses[-1]
         self._T_odom_at_map = self._T_odom.copy()
 
-    def _skip(self, idx, stamp, dt, n_points, dropped, derived, tm, t_all) -> Estimate:
-        log.warning("scan %d at %.3f s: no usable points; pose extrapolated", idx, stamp)
+    def _skip(self, est: Estimate, dt: float, tm: ScanTimes) -> Estimate:
+        """A scan without usable points: its pose is extrapolated with the last motion."""
+        log.warning("scan %d at %.3f s: no usable points; pose extrapolated", est.index, est.stamp)
         self.counters["skipped_scans"] += 1
-        step = motion_per_period(self._motion, self._motion_dt, dt) if self._stamps else np.eye(4)
+        step = motion_per_period(self._motion, self._motion_dt, dt) if self.track.stamps else np.eye(4)
         self._T_odom = self._T_odom @ step
         T_ref = self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom
-        self._ref_world.append(T_ref)
-        est = Estimate(index=idx, stamp=stamp, T_world_lidar=T_ref @ self._T_ref_stamp,
-                       T_odom_lidar=self._T_odom @ self._T_ref_stamp,
-                       skipped=True, n_points=n_points,
-                       n_dropped_nonfinite=dropped, time_from_azimuth=derived)
-        return self._finish(est, tm, t_all)
+        self.track.ref_world.append(T_ref)
+        est.T_slam_lidar = T_ref @ self._T_ref_stamp
+        est.T_odom_lidar = self._T_odom @ self._T_ref_stamp
+        return self._finish(est, tm)
 
-    def _finish(self, est: Estimate, tm: dict, t_all: float) -> Estimate:
-        tm["total"] = time.perf_counter() - t_all
-        for k, v in tm.items():
-            self._timing[k].append(v * 1e3)
-        est.timing_ms = {k: v * 1e3 for k, v in tm.items()}
+    def _finish(self, est: Estimate, tm: ScanTimes) -> Estimate:
+        est.timing_ms = self._timer.record(tm)
         self.counters["degenerate_odometry"] += int(est.degenerate_odometry)
         self.counters["degenerate_mapping"] += int(est.degenerate_mapping)
         self.counters["mapped"] += int(est.mapped)
-        self._anchor.append(self._anchor_of(est.T_world_lidar))
-        self._stamps.append(est.stamp)
-        self._odom.append(est.T_odom_lidar)
-        self.estimates.append(est)
+        track = self.track
+        track.anchors.append(self._store.anchor_of(est.T_slam_lidar))
+        track.stamps.append(est.stamp)
+        track.odom.append(est.T_odom_lidar)
+        track.estimates.append(est)
         return est
 
     # ------------------------------------------------------------------ results
 
     def trajectory(self) -> Trajectory:
         """Final T_world_lidar of every processed scan, after all loop corrections."""
-        return Trajectory(np.array(self._stamps), self._resolve(self._anchor))
+        return Trajectory(np.array(self.track.stamps), self.T_out @ self._store.resolve(self.track.anchors))
 
     def keyframe_time(self, k: int) -> float:
         """Time (s) at which keyframe ``k``'s pose holds: its stamp plus the deskew reference offset."""
@@ -457,14 +463,8 @@ class LegoSM:
 
     def odometry(self) -> Trajectory:
         """Front-end odometry T_odom_lidar of every processed scan."""
-        return Trajectory(np.array(self._stamps), self.T_out @ np.array(self._odom).reshape(-1, 4, 4))
+        return Trajectory(np.array(self.track.stamps), self.T_out @ np.array(self.track.odom).reshape(-1, 4, 4))
 
     def timing(self) -> dict:
         """Per stage median and p95 ms over the processed scans, and scans per second."""
-        out = {}
-        for k, v in self._timing.items():
-            if v:
-                out[k] = {"median_ms": float(np.median(v)), "p95_ms": float(np.percentile(v, 95)), "count": len(v)}
-        total = self._timing["total"]
-        out["scans_per_s"] = float(len(total) / (np.sum(total) / 1e3)) if total else 0.0
-        return out
+        return self._timer.summary()

@@ -21,6 +21,7 @@ from legosm.config import LegoSMConfig
 from legosm.io.atomic import atomic_dir, atomic_write_text
 from legosm.io.loops import loops_csv_text
 from legosm.io.tum import write_tum
+from legosm.progress import ProgressBar
 from legosm.sensors import SensorSpec, sensor_preset
 from legosm.types import Trajectory
 
@@ -105,10 +106,12 @@ def run_slam(source, out=None, config: LegoSMConfig | None = None, *, sensor: Se
     pipe = LegoSM(config, sensor, initial_pose=initial_pose)
     n = len(source) if limit is None else min(limit, len(source))
     stamps = np.asarray(source.stamps)
-    with _Progress(n, enabled=progress) as bar:
+    with ProgressBar("slam", n, enabled=progress, count="{task.completed:.0f}/{task.total:.0f} scans",
+                     fields="{task.fields[kf]} keyframes, {task.fields[loops]} loops, {task.fields[ms]:.0f} ms/scan",
+                     kf=0, loops=0, ms=0.0) as bar:
         for i in range(n):
             est = pipe.process(source[i], float(stamps[i]))
-            bar.update(i + 1, len(pipe.keyframes), len(pipe.loops), est.timing_ms.get("total", 0.0))
+            bar.update(i + 1, kf=len(pipe.keyframes), loops=len(pipe.loops), ms=est.timing_ms.get("total", 0.0))
     c = pipe.counters
     if c["dropped_nonfinite"]:
         log.warning("dropped %d NaN/inf points", c["dropped_nonfinite"])
@@ -140,36 +143,6 @@ def build_maps(keyframes, cfg, progress: bool = True):
 
     if not progress:
         return build_map_products(keyframes, cfg)
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    with Progress(TextColumn("maps"), BarColumn(), MofNCompleteColumn(), TextColumn("keyframes into the OctoMap"),
-                  TimeElapsedColumn(), transient=True) as p:
-        task = p.add_task("maps", total=len(keyframes))
-        return build_map_products(keyframes, cfg, lambda k, n: p.update(task, completed=k))
-
-
-class _Progress:
-    """A rich progress bar over scans (silent when disabled)."""
-
-    def __init__(self, total: int, enabled: bool):
-        self.enabled, self.total, self._p = enabled, total, None
-
-    def __enter__(self):
-        if self.enabled:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-            self._p = Progress(TextColumn("slam"), BarColumn(), MofNCompleteColumn(), TextColumn("scans"),
-                               TextColumn("{task.fields[kf]} keyframes, {task.fields[loops]} loops, "
-                                          "{task.fields[ms]:.0f} ms/scan"), TimeElapsedColumn(), transient=True)
-            self._p.__enter__()
-            self._task = self._p.add_task("slam", total=self.total, kf=0, loops=0, ms=0.0)
-        return self
-
-    def update(self, done: int, keyframes: int, loops: int, ms: float):
-        if self._p is not None:
-            self._p.update(self._task, completed=done, kf=keyframes, loops=loops, ms=ms)
-
-    def __exit__(self, *exc):
-        if self._p is not None:
-            self._p.__exit__(*exc)
-        return False
+    with ProgressBar("maps", len(keyframes), count="{task.completed:.0f}/{task.total:.0f} keyframes into the "
+                     "OctoMap") as bar:
+        return build_map_products(keyframes, cfg, lambda k, n: bar.update(k))

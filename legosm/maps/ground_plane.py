@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from legosm.config import GroundPlaneConfig
+from legosm.polyline import arc_length
 
 __all__ = ["GroundFit", "fit_ground", "route_pieces"]
 
@@ -48,7 +49,7 @@ def route_pieces(route_xyz: np.ndarray, segment_m: float) -> np.ndarray:
     route_xyz = np.asarray(route_xyz, dtype=np.float64).reshape(-1, 3)
     if len(route_xyz) == 0:
         return np.zeros(0, dtype=np.int64)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(route_xyz, axis=0), axis=1))])
+    s = arc_length(route_xyz)
     piece = (s // segment_m).astype(np.int64)
     last = piece[-1]
     if last > 0 and s[-1] - last * segment_m < 0.5 * segment_m:

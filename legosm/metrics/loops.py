@@ -8,7 +8,7 @@ distance, because the constraint is what the pose graph believes.
 
 **Recall** is counted per revisit window, not per scan: loop detection runs at most once a second
 and one closure per revisit is what corrects the drift. The scans that have a truth loop partner
-(``revisit_scans``, e.g. ``sim.truth.grid`` loop pairs: < 3 m and > 30 s apart) are cut into windows of
+(``revisit_scans``, e.g. ``sim.truth.loops`` loop pairs: < 3 m and > 30 s apart) are cut into windows of
 ``window_m`` metres of truth travel (a new window also starts at every gap in the revisit); recall
 is the share of windows in which at least one true loop has its query scan.
 """
@@ -20,6 +20,7 @@ import numpy as np
 
 from legosm.io.loops import LoopRecords
 from legosm.lie import pose_distance
+from legosm.polyline import arc_length
 from legosm.types import Trajectory, se3_inverse
 
 __all__ = ["LoopScore", "loop_errors", "revisit_windows", "score_loops"]
@@ -65,7 +66,7 @@ def revisit_windows(revisit_scans: np.ndarray, truth_positions: np.ndarray, wind
     if len(s) == 0:
         return np.zeros(0, dtype=np.int64)
     p = np.asarray(truth_positions, dtype=np.float64)
-    travel = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    travel = arc_length(p)
     gap = np.concatenate([[True], np.diff(s) > 1])
     run = np.cumsum(gap) - 1
     run_start = travel[s[gap]][run]

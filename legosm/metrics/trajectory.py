@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from legosm.errors import TrajectoryError
+from legosm.polyline import arc_length
 from legosm.types import Trajectory, se3_inverse
 
 __all__ = ["umeyama", "align_se3", "ate", "rpe", "ErrorStats", "AteStats", "path_length", "length_deviation",
@@ -255,7 +256,7 @@ def kitti_odometry(gt: Trajectory, est: Trajectory, lengths=KITTI_LENGTHS_M, ste
     if int(step) != step or step < 1:
         raise TrajectoryError(f"KITTI step must be an integer >= 1 frame, got {step}")
     n = len(P_gt)
-    dist = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(P_gt[:, :3, 3], axis=0), axis=1))))[:n]
+    dist = arc_length(P_gt[:, :3, 3])[:n]
     first = np.arange(0, n, int(step))
     t_all, r_all, per = [], [], {}
     for L in lengths:

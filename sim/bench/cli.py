@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from legosm.errors import LegosmError
+from legosm.metrics.registry import summary_keys
 from sim.bench.peers import PEERS
 
 PROG = "legosm-bench"
@@ -82,10 +83,7 @@ def _print_run(res, console) -> None:
     peers = list(m.get("peers") or {})
     for c in ("metric", "LegoSM", *peers):
         t.add_column(c, justify="left" if c == "metric" else "right")
-    keys = ("ate_rmse_m", "ate_max_m", "ate_rmse_unaligned_m", "rpe_trans_rmse_m", "rpe_rot_rmse_deg",
-            "length_deviation_m", "end_drift_m", "loops_accepted", "loops_false", "loop_recall", "grid_iou",
-            "grid_precision", "grid_recall", "dynamic_ghost_cells", "static_obstacle_recall", "nav_success_rate",
-            "nav_collision_rate", "bytes_grid", "scans_per_s", "sim_realtime_factor")
+    keys = summary_keys()
     for k in keys:
         t.add_row(k, fmt_value(m.get(k)), *(fmt_value(m["peers"][p].get(k)) for p in peers))
     console.print(t)

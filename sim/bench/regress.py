@@ -14,7 +14,8 @@ a ``summary.json`` works too). A metric **regresses** when its median or its wor
 than the baseline's by more than its tolerance, the largest of: the baseline's seed-to-seed spread (sample
 standard deviation of the per-seed values), the metric's absolute noise margin and its relative margin times
 the baseline value (:data:`NOISE_MARGINS`, default 0 and 5 %). Timing metrics are not compared (machine
-dependent). "Worse" follows :data:`HIGHER_IS_BETTER`; signed errors compare by magnitude.
+dependent). "Worse" follows each metric's direction in :mod:`legosm.metrics.registry`; signed errors compare by
+magnitude.
 """
 from __future__ import annotations
 
@@ -29,6 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from legosm.errors import LegosmError
+from legosm.metrics.registry import METRICS, badness, higher_is_better, summary_keys, timing_keys, worst
+from legosm.progress import ProgressBar
 from sim.bench.run import METRICS_FILE, Check, check_expect, fmt_value, json_safe, run_bench
 from sim.bench.scenario import load_scenario
 
@@ -37,26 +40,13 @@ __all__ = ["RegressResult", "Regression", "regress", "compare_baseline", "baseli
 
 BASELINE_FORMAT = "legosm-baseline/1"
 #: metric -> (absolute margin, relative margin) of the baseline comparison; others: (0, 0.05).
-NOISE_MARGINS = {
-    "ate_rmse_m": (0.002, 0.10), "ate_max_m": (0.005, 0.10), "end_drift_m": (0.005, 0.10),
-    "rpe_trans_rmse_m": (0.0005, 0.10), "length_deviation_m": (0.01, 0.10),
-    "loops_accepted": (2, 0.10), "loops_false": (0, 0.0), "loop_recall": (0.0, 0.0),
-    "dynamic_ghost_cells": (1, 0.0), "grid_iou": (0.01, 0.0), "grid_precision": (0.01, 0.0),
-    "grid_recall": (0.01, 0.0), "static_obstacle_recall": (0.02, 0.0), "nav_success_rate": (0.04, 0.0),
-    "nav_collision_rate": (0.04, 0.0)}
+NOISE_MARGINS = {k: m.noise for k, m in METRICS.items()}
 #: Metrics never compared against a baseline (they measure the machine, not the SLAM).
-TIMING_KEYS = frozenset({"scans_per_s", "sim_realtime_factor", "wall_s"})
-
+TIMING_KEYS = timing_keys()
 #: Metrics summarised for every scenario, besides those its ``expect`` names.
-SUMMARY_KEYS = ("ate_rmse_m", "ate_rmse_pct", "ate_max_m", "rpe_trans_rmse_m", "end_drift_m", "length_deviation_m",
-                "length_error_pct", "odometry_length_error_pct", "loops_accepted", "loops_true", "loops_false",
-                "loop_recall", "grid_iou", "grid_precision", "grid_recall", "dynamic_ghost_cells",
-                "static_obstacle_recall", "nav_success_rate", "nav_collision_rate", "dimension_error_max_m",
-                "scans_per_s")
+SUMMARY_KEYS = summary_keys()
 #: Metrics where larger is better (their worst value over seeds is the smallest).
-HIGHER_IS_BETTER = frozenset({"loop_recall", "loop_precision", "loops_true", "grid_iou", "grid_precision",
-                              "grid_recall", "grid_f1", "static_obstacle_recall", "scans_per_s",
-                              "sim_realtime_factor", "nav_success_rate"})
+HIGHER_IS_BETTER = higher_is_better()
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
@@ -89,13 +79,7 @@ class Regression:
                 f"{fmt_value(self.baseline)} (tolerance {fmt_value(self.tolerance)})")
 
 
-def _badness(metric: str, v: float) -> float:
-    """A value on a scale where larger is worse."""
-    if metric in HIGHER_IS_BETTER:
-        return -v
-    if metric.endswith("deviation_m") or metric.startswith("return_"):
-        return abs(v)
-    return v
+_badness = badness
 
 
 def _finite(vals) -> list[float]:
@@ -160,12 +144,7 @@ def _one(job) -> tuple[str, int, dict | None, str | None]:
         return Path(path).stem, seed, None, f"{type(exc).__name__}: {exc}"
 
 
-def _worst(metric: str, vals: list[float]) -> float:
-    if metric in HIGHER_IS_BETTER:
-        return min(vals)
-    if metric.endswith("deviation_m") or metric.startswith("return_"):  # signed errors
-        return max(vals, key=abs)
-    return max(vals)
+_worst = worst
 
 
 def _stats(metric: str, raw: list) -> dict:
@@ -182,7 +161,6 @@ def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1
     ``slam_overrides`` (nested dict) changes the SLAM config of every run; ``baseline`` (path) compares;
     ``write_baseline`` (path) stores this regression as a baseline."""
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from legosm.io.atomic import atomic_write_text
 
@@ -208,16 +186,14 @@ def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1
         import multiprocessing as mp
 
         with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=mp.get_context("spawn")) as pool, \
-                Progress(TextColumn("regress"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),
-                         TextColumn("{task.fields[last]}"), TimeElapsedColumn(), console=console,
-                         disable=not progress, transient=True) as bar:
-            task = bar.add_task("runs", total=len(jobs_list), last="")
+                ProgressBar("regress", len(jobs_list), enabled=progress, count="{task.completed:.0f}/{task.total:.0f}"
+                            " runs", fields="{task.fields[last]}", console=console, last="") as bar:
             futures = [pool.submit(_one, j) for j in jobs_list]
             for f in as_completed(futures):
                 name, seed, metrics, err = f.result()
                 results[(name, seed)] = (metrics, err)
                 done = "error" if err else f"ATE {fmt_value(metrics['ate_rmse_m'])} m"
-                bar.update(task, advance=1, last=f"{name} seed {seed}: {done}")
+                bar.update(advance=1, last=f"{name} seed {seed}: {done}")
     finally:
         for k, v in saved.items():
             if v is None:

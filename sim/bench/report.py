@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from legosm.polyline import arc_length
 from legosm.types import Trajectory
 
 __all__ = ["plot_trajectory", "plot_errors", "plot_grid", "grid_categories", "CATEGORIES"]
@@ -181,7 +182,7 @@ def plot_errors(path, gt: Trajectory, est: Trajectory) -> Path:
     aligned = ate(gt, est, align=True)
     raw = ate(gt, est, align=False)
     g = gt.positions_xyz
-    dist = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(g, axis=0), axis=1))])
+    dist = arc_length(g)
     fig = _figure(10.0, 4.8)
     ax = fig.add_subplot()
     ax.plot(dist, raw.errors, color="0.4", lw=1.2, label=f"unaligned (start-anchored), rmse {raw.rmse:.3f} m")

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from legosm.errors import LegosmError
+from legosm.metrics.registry import REPORT_SECTIONS, section_keys
 from sim.bench.peers import run_peer
 from sim.bench.recording import write_recording
 from sim.bench.report import plot_errors, plot_grid, plot_trajectory
@@ -138,7 +139,7 @@ def check_expect(expect: dict, runs: list[dict]) -> list[Check]:
             checks.append(Check(metric, th.over, None, _bound_text(th), False, tuple(raw)))
             continue
         vals = [float(v) for v in raw]
-        checks.append(Check(metric, th.over, th.judged(vals), _bound_text(th), bool(th.passes(vals)),
+        checks.append(Check(metric, th.over, th.judged(vals, metric), _bound_text(th), bool(th.passes(vals, metric)),
                             tuple(vals)))
     return checks
 
@@ -178,7 +179,7 @@ def run_metrics(seq, slam_result, out: Path, sim_summary=None, truth=None) -> tu
     return m, art
 
 
-_MAP_KEYS = ("grid_iou", "grid_precision", "grid_recall", "grid_f1", "dynamic_ghost_cells", "static_obstacle_recall")
+_MAP_KEYS = tuple(section_keys("map"))
 
 
 def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
@@ -222,7 +223,7 @@ def nav_metrics(run: Path, seed: int, episodes: int = NAV_EPISODES) -> dict:
     (with ``nav_error`` saying why) when no episode can be drawn on them."""
     from legosm.errors import FormatError
 
-    keys = ("nav_success_rate", "nav_collision_rate", "nav_timeout_rate", "nav_path_ratio_median")
+    keys = tuple(k for k in section_keys("nav") if k != "nav_episodes")
     grid, truth = run / "grid.yaml", run / "truth_grid.yaml"
     if not (grid.is_file() and truth.is_file()):
         return {"nav_episodes": 0, **{k: None for k in keys}}
@@ -371,24 +372,8 @@ def _figures(out: Path, gt, res, art: dict) -> list[str]:
 
 # --- report -------------------------------------------------------------------------------------------------------
 
-REPORT_ROWS = [
-    ("Trajectory (Tables 1-2)", ["ate_rmse_m", "ate_mean_m", "ate_median_m", "ate_std_m", "ate_min_m", "ate_max_m",
-                                 "ate_rmse_unaligned_m", "ate_rmse_pct", "odometry_ate_rmse_m",
-                                 "odometry_length_error_pct", "rpe_trans_rmse_m",
-                                 "rpe_rot_rmse_deg", "length_gt_m", "length_est_m", "length_deviation_m",
-                                 "length_error_pct",
-                                 "kitti_trans_pct", "kitti_rot_deg_per_100m", "kitti_segments"]),
-    ("Return to start (Table 3)", ["end_drift_m", "end_drift_deg", "return_x_m", "return_y_m", "return_z_m",
-                                   "return_roll_deg", "return_pitch_deg", "return_yaw_deg"]),
-    ("Loop closure", ["loops_accepted", "loops_true", "loops_false", "loop_precision", "loop_recall",
-                      "loop_windows", "loop_error_max_m", "truth_loop_pairs"]),
-    ("Map (SE(3)-aligned / as built)", ["grid_iou", "grid_precision", "grid_recall", "grid_f1",
-                                        "dynamic_ghost_cells", "static_obstacle_recall"]),
-    ("Navigation on the built grid (A* + pure pursuit, collisions on truth)",
-     ["nav_episodes", "nav_success_rate", "nav_collision_rate", "nav_timeout_rate", "nav_path_ratio_median"]),
-    ("Storage (Table 5) and speed", ["bytes_pcd", "bytes_octomap", "bytes_grid", "scans", "scans_per_s",
-                                     "sim_realtime_factor", "map_build_s"]),
-]
+#: (title, metric keys) of the report's tables, from the metric registry.
+REPORT_ROWS = [(title, section_keys(group)) for group, title in REPORT_SECTIONS.items()]
 
 
 def report_md(sc, metrics: dict, checks: list[Check], figures: list[str]) -> str:

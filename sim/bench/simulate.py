@@ -16,19 +16,20 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from legosm.errors import ScenarioError, SimulationError
+from legosm.errors import SimulationError
+from legosm.progress import ProgressBar
 from sim.physics.assembly import assemble_world
-from sim.physics.control import RouteController
+from sim.physics.control import RouteController, resolve_route
+from sim.physics.drive import step_driven
 from sim.physics.pedestrians import expand_pedestrians
 from sim.physics.rig import RigMotion
 from sim.physics.robot import Crawler, CrawlerParams
 from sim.physics.world import PHYSICS_TIMESTEP_S, ground_height, load_world
-from sim.sensor.lidar import Lidar, LidarConfig, SweepResult
+from sim.sensor.lidar import Lidar, LidarConfig, LidarImperfections, SweepResult
 
 __all__ = ["Simulation", "SimSummary", "simulate", "WARMUP_S"]
 
 WARMUP_S = 0.5
-CONTROL_EVERY_STEPS = 10  # 50 Hz route controller
 
 
 @dataclass
@@ -46,16 +47,6 @@ class SimSummary:
     @property
     def realtime_factor(self) -> float:
         return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else float("inf")
-
-
-def resolve_route(route, desc, label: str = "scenario") -> list:
-    """Waypoints of a scenario route: given waypoints, or the world's route of that name."""
-    if isinstance(route, str):
-        if route not in desc.routes:
-            raise ScenarioError(f"{label}: robot.route: world {desc.name!r} has no route {route!r}; "
-                                f"its routes: {', '.join(desc.routes) or 'none'}")
-        return list(desc.routes[route])
-    return list(route)
 
 
 class Simulation:
@@ -102,10 +93,10 @@ class Simulation:
         elif len(route):
             self.controller = RouteController(route, r.speed_mps, lookahead_m=r.lookahead_m)
         lc = scenario.lidar
-        self.lidar_config = LidarConfig(
-            sensor=scenario.sensor_spec(), noise_sigma_m=lc.noise_sigma_m, noise_clip_m=lc.noise_clip_m,
-            grazing_dropout_deg=lc.grazing_dropout_deg, dropout_prob=lc.dropout_prob,
-            distortion=lc.distortion if distortion is None else bool(distortion), backend=lc.backend)
+        imperfections = lc.model_dump(include=set(LidarImperfections.model_fields))
+        if distortion is not None:
+            imperfections["distortion"] = bool(distortion)
+        self.lidar_config = LidarConfig(sensor=scenario.sensor_spec(), **imperfections)
         self.lidar = Lidar(self.model, self.data, self.lidar_config, "crawler/lidar", np.random.default_rng(lidar_ss),
                            self.world.geom_object, self.world.geom_reflectivity)
         self.physics_steps = 0
@@ -123,10 +114,7 @@ class Simulation:
             d.qpos[self._rig_qpos + 3:self._rig_qpos + 7] = quat
             d.qvel[:] = 0.0
         else:
-            if self.controller is not None and self.physics_steps % CONTROL_EVERY_STEPS == 0:
-                v, w = self.controller.command(self.crawler.T_world_base(), d.time)
-                self.crawler.set_twist(v, w)
-            mujoco.mj_step(m, d)
+            step_driven(m, d, self.crawler, self.controller, self.physics_steps)
         self.physics_steps += 1
         if self.pedestrians is not None:
             self.pedestrians.update(d.time)
@@ -231,7 +219,8 @@ def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: 
     }
     wall_ms: list[float] = []
     wall0 = _time.perf_counter()
-    bar = _Progress(sim.duration_s, enabled=progress)
+    bar = ProgressBar("simulate", sim.duration_s, enabled=progress, count="{task.completed:.1f}/{task.total:.0f} s",
+                      fields="{task.fields[scans]} scans", scans=0)
     out.parent.mkdir(parents=True, exist_ok=True)
     with SequenceWriter(out, sim.lidar_config.sensor, source=source, overwrite=overwrite) as writer:
         writer.set_objects(sim.world.objects)
@@ -242,7 +231,7 @@ def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: 
             now = _time.perf_counter()
             wall_ms.append((now - last[0]) * 1e3)
             last[0] = now
-            bar.update(s.data.time - WARMUP_S, len(wall_ms))
+            bar.update(s.data.time - WARMUP_S, scans=len(wall_ms))
 
         with bar:
             n, sim_s = sim.run(on_sweep)
@@ -255,31 +244,3 @@ def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: 
     return SimSummary(out=out, n_scans=n, sim_seconds=sim_s, wall_seconds=wall,
                       route_done=sim.route_done(WARMUP_S),
                       physics_steps=sim.physics_steps, sweep_wall_ms=wall_ms)
-
-
-class _Progress:
-    """A rich progress bar over simulated seconds (silent when disabled or not a terminal)."""
-
-    def __init__(self, total_s: float, enabled: bool):
-        self.enabled = enabled
-        self.total = total_s
-        self._p = None
-
-    def __enter__(self):
-        if self.enabled:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-            self._p = Progress(TextColumn("simulate"), BarColumn(), TextColumn("{task.completed:.1f}/{task.total:.0f} s"),
-                               TextColumn("{task.fields[scans]} scans"), TimeElapsedColumn(), transient=True)
-            self._p.__enter__()
-            self._task = self._p.add_task("sim", total=self.total, scans=0)
-        return self
-
-    def update(self, t: float, scans: int):
-        if self._p is not None:
-            self._p.update(self._task, completed=min(t, self.total), scans=scans)
-
-    def __exit__(self, *exc):
-        if self._p is not None:
-            self._p.__exit__(*exc)
-        return False

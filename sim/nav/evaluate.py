@@ -23,8 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from legosm.errors import FormatError
+from legosm.polyline import arc_length
 from sim.nav.env import GridNavEnv
-from sim.nav.planner import AStarPursuit, arc_length, clearance_cost, plan_path, truth_optimum_m
+from sim.nav.planner import AStarPursuit, clearance_cost, plan_path, truth_optimum_m
 from sim.physics.drive import drive_route
 
 __all__ = ["NavEpisode", "NavReport", "ClosedLoopEpisode", "run_grids", "evaluate_baseline", "closed_loop"]

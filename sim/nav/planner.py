@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from legosm.polyline import Polyline, arc_length
 from sim.nav import kernels as K
 from sim.nav.maps import NavMaps, nearest_passable
 from sim.physics.control import RouteController
@@ -36,15 +37,6 @@ class Plan:
     cells: np.ndarray
     waypoints_xy: np.ndarray
     length_m: float
-
-
-def arc_length(xy: np.ndarray) -> np.ndarray:
-    """Cumulative arc length (m) at each vertex of an (n, 2) polyline, starting at 0."""
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
-
-
-def _polyline_length(xy: np.ndarray) -> float:
-    return float(arc_length(xy)[-1])
 
 
 def clearance_cost(maps: NavMaps, weight: float = 2.0) -> np.ndarray:
@@ -75,7 +67,7 @@ def plan_path(maps: NavMaps, start_xy, goal_xy, *, extra: np.ndarray | None = No
     xy = maps.center_of(cells)
     xy[0], xy[-1] = np.asarray(start_xy[:2], dtype=np.float64), np.asarray(goal_xy[:2], dtype=np.float64)
     wp = _smooth_resample(xy, smooth_m, spacing_m, maps.resolution)
-    return Plan(cells=cells, waypoints_xy=wp, length_m=_polyline_length(wp))
+    return Plan(cells=cells, waypoints_xy=wp, length_m=Polyline(wp).length)
 
 
 def _smooth_resample(xy: np.ndarray, smooth_m: float, spacing_m: float, res: float) -> np.ndarray:
@@ -108,7 +100,7 @@ def truth_optimum_m(maps: NavMaps, start_xy, goal_xy, snap_cells: int = 20) -> f
     keep = K.shortcut(cells, mask)
     xy = maps.center_of(cells[keep])
     xy[0], xy[-1] = np.asarray(start_xy[:2], dtype=np.float64), np.asarray(goal_xy[:2], dtype=np.float64)
-    return _polyline_length(xy)
+    return Polyline(xy).length
 
 
 class AStarPursuit:

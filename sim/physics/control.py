@@ -12,7 +12,7 @@ import numpy as np
 
 from legosm.errors import ConfigError, ScenarioError
 
-__all__ = ["CONTROL_EVERY_STEPS", "FIRST_TIE_M", "RouteController", "distance_to_polyline", "resolve_route"]
+__all__ = ["CONTROL_EVERY_STEPS", "FIRST_TIE_M", "RouteController", "resolve_route"]
 
 CONTROL_EVERY_STEPS = 10  # physics steps per controller update (50 Hz at the 2 ms physics step)
 
@@ -37,18 +37,6 @@ _CORNER_CUT_PER_LOOKAHEAD = (np.array([0.0, 20.0, 45.0, 60.0, 90.0, 120.0, 150.0
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def distance_to_polyline(xy: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
-    """Distance of each of the (N, 2) points ``xy`` to the polyline ``waypoints`` (M, 2)."""
-    xy = np.atleast_2d(np.asarray(xy, dtype=np.float64))[:, :2]
-    w = np.asarray(waypoints, dtype=np.float64)
-    a, b = w[:-1], w[1:]
-    ab = b - a
-    len2 = np.maximum((ab**2).sum(axis=1), 1e-18)
-    t = np.clip(np.einsum("nmk,mk->nm", xy[:, None, :] - a[None], ab) / len2, 0.0, 1.0)
-    closest = a[None] + t[..., None] * ab[None]
-    return np.sqrt(((xy[:, None, :] - closest) ** 2).sum(axis=2)).min(axis=1)
 
 
 FIRST_TIE_M = 0.25

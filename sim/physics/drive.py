@@ -1,4 +1,5 @@
-"""Drive a world's route with the physics crawler, no LiDAR: reached the goal? touched anything?
+"""The physics step loop of the driven crawler (`step_driven`, used by the simulator too) and `drive_route`:
+drive a world's route with the physics crawler, no LiDAR: reached the goal? touched anything?
 
 Used by the world tests (every route must be drivable without collision) and by world authors
 while they tune a route. A collision is any contact between a robot geom and a geom of a
@@ -13,12 +14,13 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from legosm.polyline import Polyline
 from sim.physics.assembly import assemble_world
 from sim.physics.control import CONTROL_EVERY_STEPS, RouteController, resolve_route
 from sim.physics.robot import Crawler, CrawlerParams
 from sim.physics.world import PHYSICS_TIMESTEP_S, load_world
 
-__all__ = ["DriveReport", "drive_route"]
+__all__ = ["DriveReport", "drive_route", "step_driven"]
 
 
 @dataclass
@@ -47,6 +49,16 @@ class DriveReport:
                 f"{self.max_z_m:.2f}] collisions: {hit}")
 
 
+def step_driven(model: mujoco.MjModel, data: mujoco.MjData, crawler: Crawler, controller: RouteController | None,
+                step_index: int) -> None:
+    """One physics step of the driven crawler (the bench's one step loop body): every
+    ``CONTROL_EVERY_STEPS``-th step the route controller turns the base pose into a twist, then ``mj_step``."""
+    if controller is not None and step_index % CONTROL_EVERY_STEPS == 0:
+        v, w = controller.command(crawler.T_world_base(), data.time)
+        crawler.set_twist(v, w)
+    mujoco.mj_step(model, data)
+
+
 def drive_route(world: str, route: str | None = None, *, seed: int = 0, speed_mps: float = 0.8,
                 lookahead_m: float = 1.0, waypoints=None, start=None, timeout_s: float | None = None,
                 lidar_height_m: float = 0.35) -> DriveReport:
@@ -68,7 +80,7 @@ def drive_route(world: str, route: str | None = None, *, seed: int = 0, speed_mp
     m, d = aw.model, aw.data
     crawler = Crawler(m, d)
     ctrl = RouteController(wp, speed_mps, lookahead_m=lookahead_m)
-    length = float(np.sum(np.linalg.norm(np.diff(wp, axis=0), axis=1)))
+    length = Polyline(wp).length
     if timeout_s is None:
         timeout_s = 2.0 * length / speed_mps + 30.0
     robot_geom = aw.geom_object < 0
@@ -84,12 +96,10 @@ def drive_route(world: str, route: str | None = None, *, seed: int = 0, speed_mp
     while steps < n_max and not ctrl.done:
         if steps % CONTROL_EVERY_STEPS == 0:
             T = crawler.T_world_base()
-            v, w = ctrl.command(T, d.time)
-            crawler.set_twist(v, w)
             path += float(np.linalg.norm(T[:2, 3] - xy_prev))
             xy_prev = T[:2, 3].copy()
             zmin, zmax = min(zmin, T[2, 3]), max(zmax, T[2, 3])
-        mujoco.mj_step(m, d)
+        step_driven(m, d, crawler, ctrl, steps)
         steps += 1
         if d.ncon:
             g1 = d.contact.geom1[:d.ncon]

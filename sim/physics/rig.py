@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from legosm.errors import ScenarioError
+from legosm.polyline import arc_length
 
 __all__ = ["RigMotion"]
 
@@ -83,7 +84,7 @@ class RigMotion:
         zs = np.nan_to_num(zs, nan=float(np.nanmin(zs)))
         self.z = np.interp(np.arange(n), idx, zs)
         # Nose up on a rising floor (REP-103: positive pitch is nose down), slope over the 0.25 m samples.
-        s_k = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(self.xy, axis=0), axis=1))][idx]
+        s_k = arc_length(self.xy)[idx]
         slope = np.gradient(zs, s_k) if len(idx) > 2 else np.full(len(idx), (zs[-1] - zs[0]) / max(s_k[-1], 1e-9))
         self.grade = np.interp(np.arange(n), idx, -np.arctan(slope))
 

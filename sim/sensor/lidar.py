@@ -24,12 +24,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from time import perf_counter as _perf
+from typing import Literal
 
 import mujoco
 import numpy as np
+from pydantic import Field, model_validator
 
-from legosm.errors import ConfigError, WorldError
+from legosm.errors import WorldError
 from legosm.sensors import SensorSpec
+from legosm.strict_yaml import Bool, Float, StrictModel, cross_error
 from legosm.types import SCAN_DTYPE
 from sim.physics.groups import DYNAMIC_GROUP, GROUND_GROUP, ROBOT_GROUP, STATIC_GROUPS
 from sim.sensor import kernels as _k
@@ -40,25 +43,33 @@ __all__ = ["LidarConfig", "Lidar", "SweepResult", "static_world_triangles",
 _STATIC_MASK = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8)
 
 
-@dataclass(frozen=True)
-class LidarConfig:
+class LidarImperfections(StrictModel):
+    """The measurement model of the simulated LiDAR (one definition, also the scenario's ``lidar`` section's):
+    Gaussian range noise truncated at ``noise_clip_m`` (m), grazing-angle and random drop-out, rolling-sweep
+    motion distortion, the ray-cast backend."""
+
+    noise_sigma_m: Float = Field(0.01, ge=0)
+    noise_clip_m: Float = Field(0.02, ge=0)
+    """Truncation of the Gaussian range noise."""
+    grazing_dropout_deg: Float = Field(88.0, gt=0, le=90)
+    """Returns with an incidence angle above this are dropped."""
+    dropout_prob: Float = Field(0.0, ge=0, le=1)
+    """Extra random drop-out probability per return."""
+    distortion: Bool = True
+    """Rolling-sweep motion distortion on (real per-point times) or off."""
+    backend: Literal["embree", "mujoco"] = "embree"
+
+    @model_validator(mode="after")
+    def _check_noise(self):
+        if self.noise_sigma_m > 0 and self.noise_clip_m == 0:
+            raise cross_error("noise_clip_m", "must be > 0 when noise_sigma_m > 0")
+        return self
+
+
+class LidarConfig(LidarImperfections):
     """Sensor geometry plus the measurement model; lengths in metres, angles in degrees."""
 
     sensor: SensorSpec
-    noise_sigma_m: float = 0.01
-    noise_clip_m: float = 0.02
-    grazing_dropout_deg: float = 88.0
-    dropout_prob: float = 0.0
-    distortion: bool = True
-    backend: str = "embree"
-
-    def __post_init__(self):
-        if self.backend not in ("embree", "mujoco"):
-            raise ConfigError(f"lidar.backend: {self.backend!r} is not a valid choice; valid: embree, mujoco")
-        if self.noise_sigma_m < 0 or self.noise_clip_m < 0:
-            raise ConfigError("lidar.noise_sigma_m and lidar.noise_clip_m must be >= 0")
-        if self.noise_sigma_m > 0 and self.noise_clip_m == 0:
-            raise ConfigError("lidar.noise_clip_m must be > 0 when noise_sigma_m > 0")
 
 
 @dataclass

@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from legosm.io.mapserver import OCCUPIED, OccupancyGrid
+from legosm.metrics.registry import section_keys
 from sim.physics.world import compile_static, load_world
 from sim.truth.grid import object_boxes, truth_grid
 
@@ -243,8 +244,7 @@ def score_map_variants(keyframes, maps_cfg, truth: MapTruth, variants=None) -> d
                                           "octomap": maps_cfg.octomap.model_copy(update={"clearing": clearing})})
         prod = build_map_products(keyframes, cfg)
         s = score_maps(prod, truth, cfg.grid.band_m)
-        rows[name] = {k: s[k] for k in ("grid_iou", "grid_precision", "grid_recall", "grid_f1",
-                                        "dynamic_ghost_cells", "static_obstacle_recall")}
+        rows[name] = {k: s[k] for k in section_keys("map")}
     return rows
 
 

@@ -73,6 +73,15 @@ def test_narrow_corridor_passes_its_goals(corridor):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("bench_narrow_corridor_short")
+def test_every_number_of_metrics_json_is_registered(corridor):
+    from legosm.metrics.registry import METRICS
+
+    numbers = {k for k, v in corridor.metrics.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    assert numbers and not numbers - set(METRICS), sorted(numbers - set(METRICS))
+
+
+@pytest.mark.slow
 @pytest.mark.xdist_group("bench_narrow_corridor_short_seed1")
 def test_narrow_corridor_seed1_passes_its_goals(corridor_seed1):
     assert corridor_seed1.metrics["seed"] == 1

@@ -3,12 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from legosm.errors import GraphError
 from scipy.spatial.transform import Rotation
 
 from legosm.backend import PoseGraph
 from legosm.config import BackendConfig
+from legosm.errors import GraphError
 from legosm.types import se3, se3_inverse
 
 

@@ -30,5 +30,5 @@ def test_each_preset_tracks_a_straight_drive(preset):
         est = slam.process(synthetic.cast(sensor, T, step if moving else None, noise_m=0.005, seed=i), 0.1 * i)
         T = T @ step if moving else T
     T_last = np.linalg.matrix_power(step, 20)
-    assert np.linalg.norm(est.T_world_lidar[:3, 3] - T_last[:3, 3]) < 0.15
+    assert np.linalg.norm(slam.world_pose(est)[:3, 3] - T_last[:3, 3]) < 0.15
     assert len(slam.keyframes) >= 2

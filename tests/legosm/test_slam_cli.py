@@ -118,7 +118,7 @@ def test_bad_config_is_one_line_and_writes_nothing(sequence, tmp_path, capsys):
     out = tmp_path / "slam"
     code, err = run(["slam", str(sequence), "--out", str(out), "--config", str(cfg)], capsys)
     assert code == 1 and len(err.strip().splitlines()) == 1
-    assert "mapping.knn_typo" in err and "valid keys here" in err and str(cfg) in err
+    assert f"{cfg}:2: mapping.knn_typo: unknown key; valid keys:" in err  # file, line, key (legosm.strict_yaml)
     assert not out.exists()
 
 
@@ -132,14 +132,20 @@ def test_existing_output_needs_force_and_unknown_source_is_an_error(sequence, tm
 
 
 def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
-    with pytest.raises(ConfigError, match="unknown key 'loop.euclidean.radius'"):
+    with pytest.raises(ConfigError, match="config: loop.euclidean.radius: unknown key; valid keys: search_radius_m"):
         LegoSMConfig().with_overrides({"loop": {"euclidean": {"radius": 5}}})
     with pytest.raises(ConfigError, match="segmentation.theta_deg"):
         LegoSMConfig().with_overrides({"segmentation": {"theta_deg": -1}})
     bad = tmp_path / "bad.yaml"
     bad.write_text("mapping: [1, 2\n")
-    with pytest.raises(ConfigError, match="not valid YAML"):
+    with pytest.raises(ConfigError, match=r"bad.yaml:1: invalid YAML"):
         load_config(bad)
+    dup = tmp_path / "dup.yaml"
+    dup.write_text("loop:\n  method: none\nloop:\n  method: both\n")
+    with pytest.raises(ConfigError, match=r"dup.yaml:3: loop: duplicate key \(first given on line 1\)"):
+        load_config(dup)
+    with pytest.raises(ConfigError, match=r"config file not found: .*nope.yaml"):
+        load_config(tmp_path / "nope.yaml")
     ok = tmp_path / "ok.yaml"
     ok.write_text("loop:\n  method: none\n")
     assert load_config(ok).loop.method == "none"

@@ -15,7 +15,8 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from legosm.errors import ConfigError  # noqa: E402
-from sim.physics.control import RouteController, distance_to_polyline  # noqa: E402
+from legosm.polyline import distance_to_polyline  # noqa: E402
+from sim.physics.control import RouteController  # noqa: E402
 from sim.physics.robot import CHASSIS_TOP_Z_M, Crawler, CrawlerParams, add_crawler  # noqa: E402
 from sim.physics.world import PHYSICS_TIMESTEP_S  # noqa: E402
 

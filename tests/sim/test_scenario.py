@@ -142,11 +142,11 @@ def test_models_are_frozen_and_strict():
         s.seed = 3  # type: ignore[misc]
     with pytest.raises(ValidationError):
         s.robot.speed_mps = 1.0  # type: ignore[misc]
-    for model in (Scenario, sc_mod.RobotConfig, sc_mod.Pose2D, sc_mod.LidarConfig, sc_mod.PedestrianGroup,
+    for model in (Scenario, sc_mod.RobotConfig, sc_mod.Pose2D, sc_mod.ScenarioLidar, sc_mod.PedestrianGroup,
                   sc_mod.SlamConfig, Threshold):
         assert model.model_config["extra"] == "forbid" and model.model_config["frozen"] is True
     with pytest.raises(ValidationError):
-        sc_mod.LidarConfig(min_range_m=5.0, max_range_m=2.0)  # cross-field checks raise, never fix
+        sc_mod.ScenarioLidar(min_range_m=5.0, max_range_m=2.0)  # cross-field checks raise, never fix
 
 
 def test_metric_keys_constant():
