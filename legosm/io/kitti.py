@@ -15,7 +15,7 @@ import numpy as np
 from legosm.errors import FormatError, SequenceError, TrajectoryError
 from legosm.io.atomic import atomic_write_text
 from legosm.io.source import nonfinite_allowed
-from legosm.io.tum import _check_stamps, _rows_from_text
+from legosm.io.tum import check_stamps, rows_from_text
 from legosm.sensors import SENSOR_PRESETS, SensorSpec, ring_from_elevation
 from legosm.types import SCAN_DTYPE, Trajectory, is_se3, se3_inverse, validate_scan
 
@@ -48,9 +48,9 @@ def _read_text(path: Path, what: str) -> str:
 def read_kitti_times(path) -> np.ndarray:
     """(N,) float64 stamps in seconds, one per line of a KITTI ``times.txt``."""
     path = Path(path)
-    values, lines = _rows_from_text(_read_text(path, "KITTI times"), str(path), 1, "t")
+    values, lines = rows_from_text(_read_text(path, "KITTI times"), str(path), 1, "t")
     stamps = values[:, 0]
-    _check_stamps(stamps, lines, str(path))
+    check_stamps(stamps, lines, str(path))
     return stamps
 
 
@@ -61,7 +61,7 @@ def read_kitti_poses(path, stamps=None) -> Trajectory:
     :func:`read_kitti_times` for real time stamps.
     """
     path = Path(path)
-    values, lines = _rows_from_text(_read_text(path, "KITTI poses"), str(path), 12,
+    values, lines = rows_from_text(_read_text(path, "KITTI poses"), str(path), 12,
                                     "r11 r12 r13 tx r21 r22 r23 ty r31 r32 r33 tz")
     n = len(values)
     poses = np.tile(np.eye(4), (n, 1, 1))

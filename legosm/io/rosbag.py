@@ -48,12 +48,13 @@ from legosm.types import (
     validate_scan,
 )
 
-__all__ = ["write_rosbag", "RosbagSource", "decode_pointcloud2", "is_rosbag", "bag_topics", "INFO_TOPIC"]
+__all__ = ["write_rosbag", "RosbagSource", "decode_pointcloud2", "is_rosbag", "bag_topics", "INFO_TOPIC",
+           "ODOMETRY_TYPE", "open_reader", "odometry_arrays"]
 
 INFO_TOPIC = "/legosm/info"
 _INFO_FORMAT = "legosm-bag-info/1"
 _PC2 = "sensor_msgs/msg/PointCloud2"
-_ODOM = "nav_msgs/msg/Odometry"
+ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 _STRING = "std_msgs/msg/String"
 _ROS2_BAG_VERSION = 8  # metadata version of ROS 2 Jazzy and later
 
@@ -148,7 +149,7 @@ def write_rosbag(source, path, version: int = 2, points_topic: str = "/velodyne_
         with make_writer(tmp) as w:
             c_info = connect(w, INFO_TOPIC, _STRING)
             c_pts = connect(w, points_topic, _PC2)
-            c_odom = connect(w, odom_topic, _ODOM) if gt_poses is not None else None
+            c_odom = connect(w, odom_topic, ODOMETRY_TYPE) if gt_poses is not None else None
             t0 = _split_stamp(float(stamps[0]), str(path)) if len(stamps) else (0, 0)
             w.write(c_info, t0[0] * 10**9 + t0[1],
                     serialize(T[_STRING](data=yaml.safe_dump(info, sort_keys=False)), _STRING))
@@ -164,7 +165,7 @@ def write_rosbag(source, path, version: int = 2, points_topic: str = "/velodyne_
                 w.write(c_pts, log_ns, serialize(msg, _PC2))
                 if c_odom is not None:
                     w.write(c_odom, log_ns, serialize(_odometry(T, header(i, sec, nsec, world_frame), frame_id,
-                                                                gt_poses[i]), _ODOM))
+                                                                gt_poses[i]), ODOMETRY_TYPE))
                 written = i + 1
             if written != len(stamps):
                 raise SequenceError(f"{path}: the source yielded {written} of its {len(stamps)} scans")
@@ -176,7 +177,7 @@ def _odometry(T, header, child_frame_id: str, pose: np.ndarray):
     P = T["geometry_msgs/msg/Point"](x=float(pose[0, 3]), y=float(pose[1, 3]), z=float(pose[2, 3]))
     Q = T["geometry_msgs/msg/Quaternion"](x=float(q[1]), y=float(q[2]), z=float(q[3]), w=float(q[0]))
     V3 = T["geometry_msgs/msg/Vector3"]
-    return T[_ODOM](
+    return T[ODOMETRY_TYPE](
         header=header,
         child_frame_id=child_frame_id,
         pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=T["geometry_msgs/msg/Pose"](position=P, orientation=Q),
@@ -276,7 +277,7 @@ def _raw_header_stamp(raw: bytes, is2: bool) -> float:
     return float(sec) + float(nsec) * 1e-9
 
 
-def _open_reader(path: Path):
+def open_reader(path: Path):
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
 
@@ -298,7 +299,7 @@ def _open_reader(path: Path):
 
 def bag_topics(path) -> dict[str, tuple[str, int]]:
     """{topic: (message type, message count)} of a ROS 1 or ROS 2 bag."""
-    reader = _open_reader(Path(path))
+    reader = open_reader(Path(path))
     try:
         return {t: (i.msgtype, i.msgcount) for t, i in reader.topics.items()}
     finally:
@@ -324,7 +325,7 @@ class RosbagSource:
                  sensor: SensorSpec | None = None):
         self.path = Path(path)
         self.points_topic = points_topic
-        self._reader = _open_reader(self.path)
+        self._reader = open_reader(self.path)
         try:
             self._init(points_topic, odom_topic, sensor)
         except BaseException:
@@ -390,7 +391,7 @@ class RosbagSource:
         self.odom_topic = odom_topic
         self.ground_truth: Trajectory | None = None
         if odom_topic is not None:
-            t_odom, xyz, q_wxyz = odometry_arrays(r, self._connections(odom_topic, (_ODOM,), "odometry"))
+            t_odom, xyz, q_wxyz = odometry_arrays(r, self._connections(odom_topic, (ODOMETRY_TYPE,), "odometry"))
             poses = np.tile(np.eye(4), (len(t_odom), 1, 1))
             if len(t_odom):
                 poses[:, :3, :3] = matrix_from_quat_wxyz(q_wxyz)

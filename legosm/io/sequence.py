@@ -24,7 +24,7 @@ import yaml
 from legosm.errors import FormatError, SequenceError, TrajectoryError
 from legosm.io.atomic import atomic_dir
 from legosm.io.source import nonfinite_allowed, poses_at
-from legosm.io.tum import _check_stamps, _rows_from_text, format_tum, read_tum
+from legosm.io.tum import check_stamps, format_tum, read_tum, rows_from_text
 from legosm.sensors import SensorSpec
 from legosm.types import Trajectory, is_se3, validate_scan
 
@@ -285,9 +285,9 @@ class SequenceReader:
             text = stamps_path.read_text()
         except (OSError, UnicodeDecodeError) as e:
             raise FormatError(f"{stamps_path}: cannot read: {e}") from None
-        values, lines = _rows_from_text(text, str(stamps_path), 1, "t")
+        values, lines = rows_from_text(text, str(stamps_path), 1, "t")
         self.stamps = values[:, 0].copy()
-        _check_stamps(self.stamps, lines, str(stamps_path))
+        check_stamps(self.stamps, lines, str(stamps_path))
 
         scan_dir = self.path / "scans"
         files = sorted(p.name for p in scan_dir.glob("*.npy")) if scan_dir.is_dir() else []

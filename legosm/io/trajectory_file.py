@@ -188,25 +188,25 @@ def _read_kitti_folder(folder: Path, times: Path | None) -> TrajectoryFile:
 
 
 def _read_bag(path: Path, bag: Path, topic: str | None) -> TrajectoryFile:
-    from legosm.io.rosbag import _ODOM, _open_reader, odometry_arrays
+    from legosm.io.rosbag import ODOMETRY_TYPE, odometry_arrays, open_reader
 
-    reader = _open_reader(bag)
+    reader = open_reader(bag)
     try:
         topics = reader.topics
-        odom = sorted(t for t, i in topics.items() if i.msgtype == _ODOM)
+        odom = sorted(t for t, i in topics.items() if i.msgtype == ODOMETRY_TYPE)
         listing = ", ".join(f"{t} ({topics[t].msgcount} msgs)" for t in odom) or "none"
         if topic is None:
             if not odom:
                 every = ", ".join(f"{t} ({i.msgtype})" for t, i in sorted(topics.items())) or "none"
-                raise SequenceError(f"{bag}: no {_ODOM} topic; topics in the bag: {every}")
+                raise SequenceError(f"{bag}: no {ODOMETRY_TYPE} topic; topics in the bag: {every}")
             if len(odom) > 1:
-                raise SequenceError(f"{bag}: {len(odom)} {_ODOM} topics, name the one to read: {listing}")
+                raise SequenceError(f"{bag}: {len(odom)} {ODOMETRY_TYPE} topics, name the one to read: {listing}")
             topic = odom[0]
         elif topic not in topics:
-            raise SequenceError(f"{bag}: no topic {topic!r}; {_ODOM} topics in the bag: {listing}")
-        elif topics[topic].msgtype != _ODOM:
-            raise FormatError(f"{bag}: topic {topic!r} has type {topics[topic].msgtype}, expected {_ODOM}; "
-                              f"{_ODOM} topics in the bag: {listing}")
+            raise SequenceError(f"{bag}: no topic {topic!r}; {ODOMETRY_TYPE} topics in the bag: {listing}")
+        elif topics[topic].msgtype != ODOMETRY_TYPE:
+            raise FormatError(f"{bag}: topic {topic!r} has type {topics[topic].msgtype}, expected {ODOMETRY_TYPE}; "
+                              f"{ODOMETRY_TYPE} topics in the bag: {listing}")
         stamps, xyz, q_wxyz = odometry_arrays(reader, [c for c in reader.connections if c.topic == topic])
     finally:
         reader.close()
@@ -228,7 +228,7 @@ def _read_bag(path: Path, bag: Path, topic: str | None) -> TrajectoryFile:
     kind = TrajectoryKind.ROSBAG1 if bag.is_file() else TrajectoryKind.ROSBAG2
     what = "ROS 1 bag" if bag.is_file() else "ROS 2 bag" + (f" {bag}" if bag != path else "")
     return TrajectoryFile(bag, traj, kind, stamped=True,
-                          description=f"{what}, {_ODOM} on {topic} (header stamps)")
+                          description=f"{what}, {ODOMETRY_TYPE} on {topic} (header stamps)")
 
 
 def read_trajectory(path, times=None, topic: str | None = None,

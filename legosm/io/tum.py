@@ -15,13 +15,13 @@ from legosm.errors import FormatError, TrajectoryError
 from legosm.io.atomic import atomic_write_text
 from legosm.types import Trajectory, first_unordered, quat_wxyz_from_matrix
 
-__all__ = ["read_tum", "write_tum", "format_tum", "parse_tum"]
+__all__ = ["read_tum", "write_tum", "format_tum", "parse_tum", "rows_from_text", "check_stamps"]
 
 _HEADER = "# timestamp x y z qx qy qz qw\n"
 _QUAT_NORM_TOL = 1e-2  # a quaternion further from unit norm than this is a broken file
 
 
-def _rows_from_text(text: str, name: str, n_values: int, layout: str) -> tuple[np.ndarray, np.ndarray]:
+def rows_from_text(text: str, name: str, n_values: int, layout: str) -> tuple[np.ndarray, np.ndarray]:
     """Parse whitespace/comma separated numeric rows; returns (values (N, n_values), line numbers)."""
     rows, lines = [], []
     for lineno, line in enumerate(text.splitlines(), start=1):
@@ -43,7 +43,7 @@ def _rows_from_text(text: str, name: str, n_values: int, layout: str) -> tuple[n
     return values, np.array(lines, dtype=np.int64)
 
 
-def _check_stamps(stamps: np.ndarray, lines: np.ndarray, name: str) -> None:
+def check_stamps(stamps: np.ndarray, lines: np.ndarray, name: str) -> None:
     i = first_unordered(stamps)
     if i is not None:
         raise TrajectoryError(f"{name}:{lines[i]}: timestamp {stamps[i]!r} is not after the previous "
@@ -52,14 +52,14 @@ def _check_stamps(stamps: np.ndarray, lines: np.ndarray, name: str) -> None:
 
 def parse_tum(text: str, name: str = "<tum>") -> Trajectory:
     """Parse the text of a TUM file; ``name`` is used in error messages."""
-    values, lines = _rows_from_text(text, name, 8, "t x y z qx qy qz qw")
+    values, lines = rows_from_text(text, name, 8, "t x y z qx qy qz qw")
     stamps, xyz, q_xyzw = values[:, 0], values[:, 1:4], values[:, 4:8]
     norms = np.linalg.norm(q_xyzw, axis=1)
     bad = np.abs(norms - 1.0) > _QUAT_NORM_TOL
     if bad.any():
         i = int(np.argmax(bad))
         raise FormatError(f"{name}:{lines[i]}: quaternion (qx qy qz qw) has norm {norms[i]:.6g}, expected 1")
-    _check_stamps(stamps, lines, name)
+    check_stamps(stamps, lines, name)
     q_wxyz = q_xyzw[:, [3, 0, 1, 2]] / norms[:, None]
     try:
         return Trajectory.from_positions_quats(stamps, xyz, q_wxyz)

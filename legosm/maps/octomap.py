@@ -40,7 +40,7 @@ import numpy as np
 from legosm.config import OctoMapConfig
 from legosm.errors import FormatError
 from legosm.maps.octree_bt import PrunedOctree, prune_octree
-from legosm.maps.voxel_logodds import TREE_MAX_KEY, VoxelLogOdds, _offset, octomap_keys
+from legosm.maps.voxel_logodds import TREE_MAX_KEY, VoxelLogOdds, octomap_keys, voxel_offset
 
 __all__ = ["POINT_DROP", "POINT_GROUND", "POINT_OBSTACLE", "build_octomap", "OctoMap", "OctreeLeaves", "octree_leaves",
            "serialise_bt", "read_bt"]
@@ -126,7 +126,7 @@ class OctoMap:
         out = np.full(len(keys), np.nan, dtype=np.float32)
         for n, k in enumerate(keys):
             b = idx.get(tuple(int(v) & ~7 for v in k))
-            o = _offset(int(k[0]), int(k[1]), int(k[2]))
+            o = voxel_offset(int(k[0]), int(k[1]), int(k[2]))
             if b is not None and cells[b, o, 1] != 0:
                 out[n] = cells[b, o, 0]
         return out

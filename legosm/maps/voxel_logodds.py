@@ -23,7 +23,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["VoxelLogOdds", "TREE_MAX_KEY", "octomap_keys"]
+__all__ = ["VoxelLogOdds", "TREE_MAX_KEY", "octomap_keys", "voxel_offset"]
 
 TREE_MAX_KEY = 32768  # OctoMap's tree_max_val at depth 16
 _BRICK = 8
@@ -37,7 +37,7 @@ def _key(c, rfac):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _offset(kx, ky, kz):
+def voxel_offset(kx, ky, kz):
     """Voxel offset in its brick: the local Morton code (x the low bit of each 3-bit child digit)."""
     o = 0
     for b in range(2, -1, -1):
@@ -81,7 +81,7 @@ def _insert(pts, origin, stamp, hit, miss, cmin, cmax, res, rfac, kmin, bidx, bk
                 nb[0] += 1
                 bidx[bx, by, bz] = b
                 bkey[b, 0], bkey[b, 1], bkey[b, 2] = kx & ~7, ky & ~7, kz & ~7
-            o = _offset(kx, ky, kz)
+            o = voxel_offset(kx, ky, kz)
             if cells[b, o, 1] != s_occ:
                 cells[b, o, 1] = s_occ
                 v = np.float32(cells[b, o, 0] + hit)
@@ -134,7 +134,7 @@ def _insert(pts, origin, stamp, hit, miss, cmin, cmax, res, rfac, kmin, bidx, bk
                     nb[0] += 1
                     bidx[bx, by, bz] = b
                     bkey[b, 0], bkey[b, 1], bkey[b, 2] = kx & ~7, ky & ~7, kz & ~7
-                o = _offset(kx, ky, kz)
+                o = voxel_offset(kx, ky, kz)
                 if cells[b, o, 1] < s_free:
                     cells[b, o, 1] = s_free
                     v = np.float32(cells[b, o, 0] + miss)
@@ -183,7 +183,7 @@ def _update_keys(keys, u, stamp, cmin, cmax, kmin, bidx, bkey, cells, nb, start_
             nb[0] += 1
             bidx[bx, by, bz] = b
             bkey[b, 0], bkey[b, 1], bkey[b, 2] = kx & ~7, ky & ~7, kz & ~7
-        o = _offset(kx, ky, kz)
+        o = voxel_offset(kx, ky, kz)
         cells[b, o, 1] = s_upd
         v = np.float32(cells[b, o, 0] + u)
         cells[b, o, 0] = cmin if v < cmin else (cmax if v > cmax else v)

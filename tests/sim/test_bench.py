@@ -168,4 +168,4 @@ def test_regress_rejects_a_bad_baseline_and_a_bad_override(tmp_path, capsys):
     assert "bad.json: not a JSON baseline" in capsys.readouterr().err
     assert main(["regress", str(sc), "--seeds", "1", "--out", str(tmp_path / "r"), "--set", "mapping.nope=1",
                  "--quiet"]) == 1
-    assert "unknown key 'mapping.nope'" in capsys.readouterr().err
+    assert "--set: mapping.nope: unknown key; valid keys:" in capsys.readouterr().err

@@ -12,13 +12,44 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from legosm.pca import smallest_eigenpairs
 
 __all__ = ["cluster_points", "normals_and_curvature"]
+
+
+@numba.njit(cache=True, nogil=True)
+def _components(n, pairs):  # pragma: no cover - compiled
+    """Component label of each of ``n`` nodes of the undirected graph ``pairs`` (P, 2), numbered in the order
+    of each component's lowest node: the labels of scipy's ``connected_components`` (a depth-first sweep over
+    the nodes in index order), by union-find."""
+    parent = np.arange(n)
+    for e in range(pairs.shape[0]):
+        a, b = pairs[e, 0], pairs[e, 1]
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a != b:
+            if a < b:
+                parent[b] = a
+            else:
+                parent[a] = b
+    label = np.full(n, -1, dtype=np.int64)
+    root_label = np.full(n, -1, dtype=np.int64)
+    m = 0
+    for v in range(n):
+        r = v
+        while parent[r] != r:
+            r = parent[r]
+        if root_label[r] < 0:
+            root_label[r] = m
+            m += 1
+        label[v] = root_label[r]
+    return label
 
 
 @numba.njit(cache=True, nogil=True)
@@ -77,8 +108,7 @@ def cluster_points(xyz: np.ndarray, *, tolerance_m: float, min_points: int, max_
         pairs = pairs[ok]
     elif method not in ("euclidean", "smoothness"):
         raise ValueError(f"unknown segmenter {method!r}; valid: 'euclidean', 'smoothness'")
-    graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, comp = connected_components(graph, directed=False)
+    comp = _components(n, np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2))
     size = np.bincount(comp)
     good = (size >= min_points) & (size <= max_points)
     remap = np.full(len(size), -1, dtype=np.int64)
