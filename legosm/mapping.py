@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from legosm.config import MappingConfig
@@ -219,6 +220,26 @@ def _world_keys(xyz: np.ndarray, leaf_m: float) -> np.ndarray:
     return (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
 
 
+@numba.njit(cache=True, nogil=True)
+def _first_sums(cent, starts, max_clouds):  # pragma: no cover - compiled
+    """Per group of rows ``cent[starts[g]:starts[g + 1]]`` (a voxel's contributions in insertion order): the
+    sum of the first ``max_clouds`` rows, added one by one in that order (as :meth:`FirstComeVoxels.insert`
+    does), and how many were added."""
+    m = starts.shape[0] - 1
+    sums = np.empty((m, 3))
+    n = np.empty(m, dtype=np.int64)
+    for g in range(m):
+        a = starts[g]
+        k = min(starts[g + 1] - a, max_clouds)
+        for c in range(3):
+            s = cent[a, c]
+            for j in range(1, k):
+                s = s + cent[a + j, c]
+            sums[g, c] = s
+        n[g] = k
+    return sums, n
+
+
 class FirstComeVoxels:
     """A world-frame voxel map whose voxels hold the mean of the first ``max_clouds`` clouds that reached them.
 
@@ -275,6 +296,30 @@ class FirstComeVoxels:
             self._xyz = self._sum / self._n[:, None]
         return changed
 
+    def insert_all(self, clouds_world) -> None:
+        """Into an empty map: the clouds ``clouds_world`` (each (N, 3), world frame) inserted in order, in one
+        pass. The same map as calling :meth:`insert` on each in turn (tests), without re-sorting the whole map
+        per cloud: the rebuild after a loop correction re-inserts every keyframe of the run."""
+        if len(self._keys):
+            raise ValueError("insert_all needs an empty map")
+        uks, cents = [], []
+        for xyz in clouds_world:
+            xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
+            if len(xyz) == 0:
+                continue
+            keys = _world_keys(xyz, self.leaf_m)
+            uks.append(np.unique(keys))
+            cents.append(voxel_downsample(xyz, self.leaf_m, keys=keys))
+        if not uks:
+            return
+        allk, allc = np.concatenate(uks), np.concatenate(cents)
+        order = np.argsort(allk, kind="stable")  # within a voxel: insertion order
+        k, c = allk[order], np.ascontiguousarray(allc[order])
+        first = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
+        self._sum, self._n = _first_sums(c, np.r_[first, len(k)].astype(np.int64), self.max_clouds)
+        self._keys = k[first]
+        self._xyz = self._sum / self._n[:, None]
+
     def within(self, position: np.ndarray, radius_m: float) -> np.ndarray:
         """(M, 3) voxel centroids within ``radius_m`` of ``position`` (world, metres)."""
         if len(self._xyz) == 0:
@@ -313,10 +358,15 @@ class VoxelLocalMap:
         """(corner_world, surf_world, changed): the local map around ``position`` (world, metres)."""
         c = self.cfg
         added = False
-        for kf in keyframes[self._inserted:]:
-            self._corner.insert(transform_points(kf.T_world_lidar, kf.corner))
-            self._surf.insert(transform_points(kf.T_world_lidar, kf.surf))
+        if self._inserted == 0 and len(keyframes) > 1:  # the first build, or the rebuild after a loop: one pass
+            self._corner.insert_all(transform_points(kf.T_world_lidar, kf.corner) for kf in keyframes)
+            self._surf.insert_all(transform_points(kf.T_world_lidar, kf.surf) for kf in keyframes)
             added = True
+        else:
+            for kf in keyframes[self._inserted:]:
+                self._corner.insert(transform_points(kf.T_world_lidar, kf.corner))
+                self._surf.insert(transform_points(kf.T_world_lidar, kf.surf))
+                added = True
         self._inserted = len(keyframes)
         position = np.asarray(position, dtype=np.float64)[:3]
         moved = self._crop_at is None or np.linalg.norm(position - self._crop_at) >= c.local_map_recrop_m

@@ -108,3 +108,20 @@ def test_keyframe_rule():
     assert keyframe_due(T, se3_exp(np.array([0.31, 0, 0, 0, 0, 0])), cfg)
     assert not keyframe_due(T, se3_exp(np.array([0, 0, 0, 0, 0, 0.5])), cfg)  # LeGO-LOAM: distance only
     assert keyframe_due(T, se3_exp(np.array([0, 0, 0, 0, 0, 0.5])), MappingConfig(keyframe_angle_deg=20.0))
+
+
+@pytest.mark.parametrize("max_clouds", [1, 3])
+def test_first_come_bulk_rebuild_equals_cloud_by_cloud(max_clouds):
+    """The rebuild after a loop (insert_all) is the same map, byte for byte, as inserting cloud by cloud."""
+    from legosm.mapping import FirstComeVoxels
+
+    rng = np.random.default_rng(max_clouds)
+    clouds = [rng.normal(0, 3, size=(int(rng.integers(0, 800)), 3)) + rng.normal(0, 1, 3) for _ in range(40)]
+    seq, bulk = FirstComeVoxels(0.4, max_clouds), FirstComeVoxels(0.4, max_clouds)
+    for c in clouds:
+        seq.insert(c)
+    bulk.insert_all(iter(clouds))
+    for name in ("_keys", "_sum", "_n", "_xyz"):
+        assert getattr(seq, name).tobytes() == getattr(bulk, name).tobytes(), name
+    with pytest.raises(ValueError, match="empty map"):
+        bulk.insert_all(clouds)
