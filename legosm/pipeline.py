@@ -37,12 +37,17 @@ from legosm.stage_timer import ScanTimes, StageTimer
 from legosm.types import SCAN_DTYPE, Keyframe, Trajectory, se3_inverse
 from legosm.voxel import voxel_downsample
 
-__all__ = ["Estimate", "LegoSM", "STAGES", "MAX_REJECTIONS", "ScanTrack"]
+__all__ = ["Estimate", "LegoSM", "STAGES", "MAX_REJECTIONS", "POINTS_RELEASE_WINDOWS", "ScanTrack"]
 
 log = logging.getLogger("legosm")
 
 MAX_REJECTIONS = 2
 """After this many odometry steps in a row rejected by the step gate, the next one is accepted ungated."""
+
+POINTS_RELEASE_WINDOWS = 3.0
+"""A keyframe's detector cloud is freed this many detector windows (of travel) behind the newest keyframe. A
+window (``loop.segmatch.window_m``) is counted back along the keyframes under their current poses, so a loop
+correction can lengthen or shorten it by the drift it removes, a few per cent, never by a factor of 3."""
 
 STAGES = ("projection", "ground", "segmentation", "features", "deskew", "odometry", "mapping",
           "backend", "loop", "total")
@@ -141,6 +146,13 @@ class LegoSM:
         leaves = [d.points_leaf_m for d in self._detectors if getattr(d, "points_leaf_m", None)]
         leaves += [keyframe_points_leaf_m] if keyframe_points_leaf_m else []
         self._points_leaf = min(leaves, default=None)
+        # Kept only for the detectors (not asked for): a keyframe's non-ground cloud is freed once it is
+        # POINTS_RELEASE_WINDOWS windows of travel behind the newest keyframe, where no detector window reaches.
+        windows = [d.cfg.window_m for d in self._detectors if getattr(d, "points_leaf_m", None)]
+        self._points_release_m = (POINTS_RELEASE_WINDOWS * max(windows)
+                                  if windows and not keyframe_points_leaf_m else None)
+        self._travel_at_kf: list[float] = []  # travel (m, poses at creation) at each keyframe
+        self._points_freed = 0  # keyframes before this id have had their points freed
         if c.mapping.local_map == "voxel":
             self._local_map = VoxelLocalMap(c.mapping)
         else:
@@ -393,10 +405,28 @@ class LegoSM:
                                          points=points))
                 self._T_aft = T
                 est.keyframe = k
+                self._release_points()
 
         if est.keyframe is not None and self._detectors and stamp - self._last_loop_stamp >= c.loop.interval_s:
             with tm.stage("loop"):
                 self._detect_loops(est)
+
+    def _release_points(self) -> None:
+        """Free the detector clouds of keyframes far behind (bounded memory on long surveys, see
+        :data:`POINTS_RELEASE_WINDOWS`)."""
+        kfs = self.keyframes
+        prev = self._travel_at_kf[-1] if self._travel_at_kf else 0.0
+        step = 0.0
+        if len(kfs) > 1:
+            step = float(np.linalg.norm(kfs[-1].T_world_lidar[:3, 3] - kfs[-2].T_world_lidar[:3, 3]))
+        self._travel_at_kf.append(prev + step)
+        if self._points_release_m is None:
+            return
+        now = self._travel_at_kf[-1]
+        limit = self._points_release_m
+        while self._points_freed < len(kfs) - 1 and now - self._travel_at_kf[self._points_freed] > limit:
+            kfs[self._points_freed].points = None
+            self._points_freed += 1
 
     def _detect_loops(self, est: Estimate) -> None:
         """Run every detector on the keyframes (independent sources: each may add its closure); correct the

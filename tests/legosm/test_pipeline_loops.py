@@ -36,3 +36,30 @@ def test_a_revisit_closes_a_loop_and_keeps_the_trajectory_accurate():
         assert slam.keyframes[lc.query].stamp - slam.keyframes[lc.match].stamp > 12.0
     gt = Trajectory(np.arange(n) * 0.1, np.linalg.inv(start) @ np.array(truth))
     assert ate(gt, slam.trajectory()).rmse < 0.05
+
+
+def test_detector_clouds_are_freed_far_behind_only():
+    """Bounded memory: a keyframe's SegMatch cloud is freed once it is 3 windows of travel behind, never inside
+    the window SegMatch segments (legosm.loops.segmatch.segments.local_map); kept when asked for."""
+    from legosm.loops.segmatch.segments import local_map
+    from legosm.pipeline import POINTS_RELEASE_WINDOWS
+    from legosm.types import Keyframe
+
+    cfg = LegoSMConfig().with_overrides({"loop": {"method": "segmatch"}})
+    for keep, slam in ((False, LegoSM(cfg, "vlp16")), (True, LegoSM(cfg, "vlp16", keyframe_points_leaf_m=0.2))):
+        window = cfg.loop.segmatch.window_m
+        for k in range(600):  # 0.3 m apart along x: 180 m
+            T = np.eye(4)
+            T[0, 3] = 0.3 * k
+            slam.keyframes.append(Keyframe(id=k, scan_index=k, stamp=0.1 * k, T_world_lidar=T,
+                                           corner=np.zeros((0, 3), np.float32), surf=np.zeros((0, 3), np.float32),
+                                           points=np.zeros((5, 3), np.float32)))
+            slam._release_points()
+            _, used = local_map(slam.keyframes, cfg.loop.segmatch)
+            assert all(slam.keyframes[i].points is not None for i in used)
+        kept = [kf.points is not None for kf in slam.keyframes]
+        if keep:
+            assert all(kept)
+        else:
+            behind = 0.3 * (599 - np.arange(600))
+            assert kept == list(behind <= POINTS_RELEASE_WINDOWS * window + 1e-6) and not all(kept)
