@@ -17,7 +17,7 @@ from legosm.knn import KnnIndex
 from legosm.lie import pose_distance, residual_jacobian, se3_exp
 from legosm.pca import neighbourhood_pca
 from legosm.types import Keyframe, transform_points
-from legosm.voxel import voxel_downsample
+from legosm.voxel import voxel_centroids, voxel_downsample
 
 __all__ = ["MapMatchResult", "ScanToMapMatcher", "LocalMap", "VoxelLocalMap", "FirstComeVoxels", "keyframe_due"]
 
@@ -272,9 +272,7 @@ class FirstComeVoxels:
         xyz = np.asarray(xyz_world, dtype=np.float64).reshape(-1, 3)
         if len(xyz) == 0:
             return 0
-        keys = _world_keys(xyz, self.leaf_m)
-        uk = np.unique(keys)
-        cent = voxel_downsample(xyz, self.leaf_m, keys=keys)  # centroids in the order of uk
+        uk, cent = voxel_centroids(xyz, _world_keys(xyz, self.leaf_m))  # centroids in the order of uk
         pos = np.searchsorted(self._keys, uk)
         if len(self._keys):
             hit = (pos < len(self._keys)) & (self._keys[np.minimum(pos, len(self._keys) - 1)] == uk)
@@ -307,9 +305,9 @@ class FirstComeVoxels:
             xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
             if len(xyz) == 0:
                 continue
-            keys = _world_keys(xyz, self.leaf_m)
-            uks.append(np.unique(keys))
-            cents.append(voxel_downsample(xyz, self.leaf_m, keys=keys))
+            uk, cent = voxel_centroids(xyz, _world_keys(xyz, self.leaf_m))
+            uks.append(uk)
+            cents.append(cent)
         if not uks:
             return
         allk, allc = np.concatenate(uks), np.concatenate(cents)

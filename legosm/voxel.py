@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["voxel_downsample", "voxel_keys"]
+__all__ = ["voxel_downsample", "voxel_keys", "voxel_centroids"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -100,6 +100,16 @@ def voxel_keys(xyz: np.ndarray, leaf_m: float) -> np.ndarray:
     if len(xyz) == 0:
         return np.zeros(0, dtype=np.int64)
     return _keys(xyz, float(leaf_m))
+
+
+def voxel_centroids(xyz: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sorted unique keys (M,), centroid of each key's points (M, 3)) for points ``xyz`` (N, 3) with voxel keys
+    ``keys`` (N,): ``np.unique(keys)`` and :func:`voxel_downsample` with those keys, in one pass."""
+    xyz = np.ascontiguousarray(xyz, dtype=np.float64).reshape(-1, 3)
+    if len(xyz) == 0:
+        return np.zeros(0, dtype=np.int64), xyz
+    uniq, inv, counts = _unique_inverse(np.ascontiguousarray(keys, dtype=np.int64).reshape(-1))
+    return uniq, _means(xyz, inv, counts)
 
 
 def voxel_downsample(xyz: np.ndarray, leaf_m: float, *extra: np.ndarray,

@@ -51,3 +51,13 @@ def test_single_point_and_empty():
     one = np.array([[1.25, -3.5, 0.0]])
     assert voxel_downsample(one, 0.5).tobytes() == one.tobytes()
     assert voxel_downsample(np.zeros((0, 3)), 0.5).shape == (0, 3) and voxel_keys(np.zeros((0, 3)), 1.0).shape == (0,)
+
+
+def test_centroids_with_their_keys_equal_unique_and_downsample():
+    from legosm.voxel import voxel_centroids
+
+    rng = np.random.default_rng(7)
+    xyz = rng.normal(0, 4, size=(5000, 3))
+    keys = _keys_ref(xyz, 0.3)
+    uk, cent = voxel_centroids(xyz, keys)
+    assert np.array_equal(uk, np.unique(keys)) and cent.tobytes() == _downsample_ref(xyz, 0.3, keys=keys).tobytes()
