@@ -492,17 +492,19 @@ class LegoSMConfig(_Strict):
             return self
         if not isinstance(overrides, dict):
             raise ConfigError(f"{source}: expected a mapping of config sections, got {type(overrides).__name__}")
-        merged = self.model_dump()
-        merge_into(merged, overrides)
-        return _validate(merged, source)
+        return _overridden(self, overrides, source)
 
     @classmethod
     def from_yaml(cls, path) -> "LegoSMConfig":
         return load_config(path)
 
 
-def _validate(data: dict, source: str, root=None) -> LegoSMConfig:
-    return validate_model(LegoSMConfig, data, source, ConfigError, root=root)
+def _overridden(base: LegoSMConfig, overrides: dict, source: str, root=None) -> LegoSMConfig:
+    """``base`` with ``overrides`` merged in and validated; ``root`` (the YAML node tree) puts line numbers in
+    the error."""
+    merged = base.model_dump()
+    merge_into(merged, overrides)
+    return validate_model(LegoSMConfig, merged, source, ConfigError, root=root)
 
 
 def read_overrides(path) -> dict:
@@ -514,8 +516,4 @@ def load_config(path) -> LegoSMConfig:
     """Defaults overridden by the YAML file at ``path``; one-line ConfigError ``<file>:<line>: <key>: <problem>``
     on any problem."""
     root, data = read_yaml_file(path, ConfigError, what="config file")
-    if not data:
-        return LegoSMConfig()
-    merged = LegoSMConfig().model_dump()
-    merge_into(merged, data)
-    return _validate(merged, str(path), root)
+    return _overridden(LegoSMConfig(), data, str(path), root) if data else LegoSMConfig()

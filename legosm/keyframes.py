@@ -20,12 +20,25 @@ class KeyframeStore:
 
     def __init__(self):
         self.keyframes: list[Keyframe] = []
+        self._travel: list[float] = []  # travel (m) at each keyframe, from the poses at its creation
+        self._released = 0  # keyframes before this id have had their points freed
 
     def __len__(self) -> int:
         return len(self.keyframes)
 
     def add(self, kf: Keyframe) -> None:
+        prev = self.keyframes[-1] if self.keyframes else None
+        step = 0.0 if prev is None else float(np.linalg.norm(kf.T_world_lidar[:3, 3] - prev.T_world_lidar[:3, 3]))
+        self._travel.append((self._travel[-1] if self._travel else 0.0) + step)
         self.keyframes.append(kf)
+
+    def release_points(self, behind_m: float) -> None:
+        """Free ``Keyframe.points`` of the keyframes more than ``behind_m`` of travel (at creation) behind the
+        newest one; the newest always keeps its own."""
+        now = self._travel[-1]
+        while self._released < len(self.keyframes) - 1 and now - self._travel[self._released] > behind_m:
+            self.keyframes[self._released].points = None
+            self._released += 1
 
     @property
     def last(self) -> Keyframe | None:

@@ -151,8 +151,6 @@ class LegoSM:
         windows = [d.cfg.window_m for d in self._detectors if getattr(d, "points_leaf_m", None)]
         self._points_release_m = (POINTS_RELEASE_WINDOWS * max(windows)
                                   if windows and not keyframe_points_leaf_m else None)
-        self._travel_at_kf: list[float] = []  # travel (m, poses at creation) at each keyframe
-        self._points_freed = 0  # keyframes before this id have had their points freed
         if c.mapping.local_map == "voxel":
             self._local_map = VoxelLocalMap(c.mapping)
         else:
@@ -400,33 +398,22 @@ class LegoSM:
                 self._graph.update()
                 T = self._graph.pose(k)
                 points = self._nonground(kept) if self._points_leaf else None
-                self._store.add(Keyframe(id=k, scan_index=idx, stamp=stamp, T_world_lidar=T,
-                                         corner=corner.astype(np.float32), surf=surf.astype(np.float32),
-                                         points=points))
+                self._add_keyframe(Keyframe(id=k, scan_index=idx, stamp=stamp, T_world_lidar=T,
+                                            corner=corner.astype(np.float32), surf=surf.astype(np.float32),
+                                            points=points))
                 self._T_aft = T
                 est.keyframe = k
-                self._release_points()
 
         if est.keyframe is not None and self._detectors and stamp - self._last_loop_stamp >= c.loop.interval_s:
             with tm.stage("loop"):
                 self._detect_loops(est)
 
-    def _release_points(self) -> None:
-        """Free the detector clouds of keyframes far behind (bounded memory on long surveys, see
+    def _add_keyframe(self, kf: Keyframe) -> None:
+        """Store ``kf``; free the detector clouds of keyframes far behind (bounded memory on long surveys, see
         :data:`POINTS_RELEASE_WINDOWS`)."""
-        kfs = self.keyframes
-        prev = self._travel_at_kf[-1] if self._travel_at_kf else 0.0
-        step = 0.0
-        if len(kfs) > 1:
-            step = float(np.linalg.norm(kfs[-1].T_world_lidar[:3, 3] - kfs[-2].T_world_lidar[:3, 3]))
-        self._travel_at_kf.append(prev + step)
-        if self._points_release_m is None:
-            return
-        now = self._travel_at_kf[-1]
-        limit = self._points_release_m
-        while self._points_freed < len(kfs) - 1 and now - self._travel_at_kf[self._points_freed] > limit:
-            kfs[self._points_freed].points = None
-            self._points_freed += 1
+        self._store.add(kf)
+        if self._points_release_m is not None:
+            self._store.release_points(self._points_release_m)
 
     def _detect_loops(self, est: Estimate) -> None:
         """Run every detector on the keyframes (independent sources: each may add its closure); correct the

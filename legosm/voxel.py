@@ -112,19 +112,16 @@ def voxel_centroids(xyz: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.n
     return uniq, _means(xyz, inv, counts)
 
 
-def voxel_downsample(xyz: np.ndarray, leaf_m: float, *extra: np.ndarray,
-                     keys: np.ndarray | None = None) -> tuple[np.ndarray, ...] | np.ndarray:
+def voxel_downsample(xyz: np.ndarray, leaf_m: float, *extra: np.ndarray) -> tuple[np.ndarray, ...] | np.ndarray:
     """Centroid of the points in each occupied voxel, ordered by voxel key.
 
-    ``extra`` arrays (N,) or (N, k) are averaged the same way and returned after the
-    centroids. ``keys`` may give precomputed voxel keys (e.g. to keep rings apart).
+    ``extra`` arrays (N,) or (N, k) are averaged the same way and returned after the centroids. With voxel keys of
+    your own (other voxels, e.g. world-fixed ones), use :func:`voxel_centroids`.
     """
     xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
     if len(xyz) == 0:
         return (xyz, *[np.asarray(e)[:0] for e in extra]) if extra else xyz
-    if keys is None:
-        keys = voxel_keys(xyz, leaf_m)
-    _, inv, counts = _unique_inverse(np.ascontiguousarray(keys, dtype=np.int64).reshape(-1))
+    _, inv, counts = _unique_inverse(voxel_keys(xyz, leaf_m))
 
     def mean(v):
         v = np.asarray(v, dtype=np.float64)

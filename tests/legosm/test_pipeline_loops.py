@@ -51,10 +51,9 @@ def test_detector_clouds_are_freed_far_behind_only():
         for k in range(600):  # 0.3 m apart along x: 180 m
             T = np.eye(4)
             T[0, 3] = 0.3 * k
-            slam.keyframes.append(Keyframe(id=k, scan_index=k, stamp=0.1 * k, T_world_lidar=T,
-                                           corner=np.zeros((0, 3), np.float32), surf=np.zeros((0, 3), np.float32),
-                                           points=np.zeros((5, 3), np.float32)))
-            slam._release_points()
+            slam._add_keyframe(Keyframe(id=k, scan_index=k, stamp=0.1 * k, T_world_lidar=T,
+                                        corner=np.zeros((0, 3), np.float32), surf=np.zeros((0, 3), np.float32),
+                                        points=np.zeros((5, 3), np.float32)))
             _, used = local_map(slam.keyframes, cfg.loop.segmatch)
             assert all(slam.keyframes[i].points is not None for i in used)
         kept = [kf.points is not None for kf in slam.keyframes]

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from legosm.voxel import voxel_downsample, voxel_keys
+from legosm.voxel import voxel_centroids, voxel_downsample, voxel_keys
 
 
 def _keys_ref(xyz, leaf):
@@ -44,7 +44,8 @@ def test_same_bytes_as_numpy(seed, leaf):
     for g, r in zip(got, ref):
         assert g.shape == r.shape and g.tobytes() == r.tobytes()
     keys = rng.integers(-50, 50, size=len(xyz)) * 1000003  # caller-given keys (any int64, negative too)
-    assert voxel_downsample(xyz, leaf, keys=keys).tobytes() == _downsample_ref(xyz, leaf, keys=keys).tobytes()
+    uk, cent = voxel_centroids(xyz, keys)
+    assert np.array_equal(uk, np.unique(keys)) and cent.tobytes() == _downsample_ref(xyz, leaf, keys=keys).tobytes()
 
 
 def test_single_point_and_empty():
@@ -54,8 +55,6 @@ def test_single_point_and_empty():
 
 
 def test_centroids_with_their_keys_equal_unique_and_downsample():
-    from legosm.voxel import voxel_centroids
-
     rng = np.random.default_rng(7)
     xyz = rng.normal(0, 4, size=(5000, 3))
     keys = _keys_ref(xyz, 0.3)
