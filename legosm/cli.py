@@ -197,6 +197,9 @@ def _slam_parser(sub):
     p.add_argument("--out", type=Path, required=True, metavar="OUT")
     p.add_argument("--config", type=Path, default=None, metavar="CFG.yaml",
                    help="YAML overrides of the SLAM config (any subset; unknown keys are errors)")
+    p.add_argument("--preset", choices=("default", "lego-loam", "lego-loam-sm"), default=None,
+                   help="named SLAM config under --config: default (ours), lego-loam (LeGO-LOAM's own rules), "
+                        "lego-loam-sm (the paper's method); fields and their LeGO-LOAM sources: legosm/presets.py")
     p.add_argument("--loop", choices=("none", "euclidean", "segmatch", "both"), default=None,
                    help="loop closure method (default: the config's, both = LeGO-LOAM-SM)")
     p.add_argument("--limit", type=int, default=None, metavar="N", help="process only the first N scans")
@@ -253,9 +256,12 @@ def _slam(args) -> int:
 
 def _slam_run(args) -> int:
     from legosm.config import LegoSMConfig, load_config
+    from legosm.presets import preset_config
     from legosm.runner import run_slam
 
-    cfg = load_config(args.config) if args.config else LegoSMConfig()
+    cfg = preset_config(args.preset) if args.preset else LegoSMConfig()
+    if args.config:
+        cfg = load_config(args.config, base=cfg)
     if args.loop:
         cfg = cfg.with_overrides({"loop": {"method": args.loop}}, source="--loop")
     if args.no_maps:

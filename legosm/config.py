@@ -126,6 +126,10 @@ class OdometryConfig(_Strict):
     weight_after_iteration: int = Field(default=5, ge=0)
     correspondence_every: int = Field(default=5, ge=1)
     max_iterations: int = Field(default=25, ge=1)
+    step_scale: float = Field(default=1.0, gt=0, le=1)
+    """Fraction of each Gauss-Newton step taken (1: the full step). LeGO-LOAM and LOAM take 0.05 of it
+    (featureAssociation.cpp: ``matB = -0.05 * d2``), a damped descent that ends where 5 % of the step is below
+    the convergence thresholds."""
     min_correspondences: int = Field(default=10, ge=3)
     converge_rot_deg: float = Field(default=0.1, gt=0)
     converge_trans_m: float = Field(default=0.001, gt=0)
@@ -512,8 +516,9 @@ def read_overrides(path) -> dict:
     return read_yaml_file(path, ConfigError, what="config file")[1]
 
 
-def load_config(path) -> LegoSMConfig:
-    """Defaults overridden by the YAML file at ``path``; one-line ConfigError ``<file>:<line>: <key>: <problem>``
-    on any problem."""
+def load_config(path, base: LegoSMConfig | None = None) -> LegoSMConfig:
+    """``base`` (default: the defaults) overridden by the YAML file at ``path``; one-line ConfigError
+    ``<file>:<line>: <key>: <problem>`` on any problem."""
+    base = base if base is not None else LegoSMConfig()
     root, data = read_yaml_file(path, ConfigError, what="config file")
-    return _overridden(LegoSMConfig(), data, str(path), root) if data else LegoSMConfig()
+    return _overridden(base, data, str(path), root) if data else base

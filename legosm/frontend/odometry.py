@@ -276,6 +276,8 @@ class ScanToScanOdometry:
                 min_eig = eig if np.isnan(min_eig) else min(min_eig, eig)
                 degenerate |= degen
             delta = solve_projected(J, r, P, prior_weight, offset)
+            if cfg.step_scale != 1.0:
+                delta = cfg.step_scale * delta
             if not np.all(np.isfinite(delta)):
                 delta = np.zeros(3)
             offset += delta

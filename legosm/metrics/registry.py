@@ -132,7 +132,10 @@ _ROWS = [
          "lower" if k == "dynamic_ghost_cells" else "higher", "map_as_built", f"{k} of the grid as built")
       for k in ("grid_iou", "grid_precision", "grid_recall", "grid_f1", "dynamic_ghost_cells",
                 "static_obstacle_recall")),
-    _m("dimension_error_max_m", "m", "lower", "dimensions", "largest Table 4 length/width error", summary=True),
+    _m("dimension_error_max_m", "m", "lower", "dimensions",
+       "largest Table 4 length/width error; null unless every length and width was measured", summary=True),
+    _m("dimensions_unmeasured", "count", "lower", "dimensions",
+       "Table 4 lengths/widths the map could not measure (a side never seen)", summary=True),
     *(_m(f"peer_{p}_ate_rmse_m", "m", "lower", "peers", f"ATE RMSE of the {p} peer on the same scans")
       for p in ("kiss-icp", "genz-icp")),
     # --- not in the report tables

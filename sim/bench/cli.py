@@ -17,7 +17,10 @@ from pathlib import Path
 
 from legosm.errors import LegosmError
 from legosm.metrics.registry import summary_keys
+from legosm.presets import preset_names
 from sim.bench.peers import PEERS
+
+PRESET_NAMES = preset_names()
 
 PROG = "legosm-bench"
 
@@ -98,7 +101,7 @@ def _cmd_run(args) -> int:
 
     console = _console()
     res = run_bench(args.scenario, args.out, seed=args.seed, rerun=args.rerun, peers=args.peer or (),
-                    slam_overrides=set_overrides(args.set),
+                    slam_overrides=slam_overrides(args),
                     progress=not args.quiet, overwrite=args.force)
     _print_run(res, console)
     failed = [c for c in res.checks if not c.passed]
@@ -148,6 +151,38 @@ def set_overrides(items) -> dict:
     return tree
 
 
+def slam_overrides(args) -> dict:
+    """The SLAM overrides of a run: the ``--preset``'s fields, then every ``--set`` on top."""
+    from legosm.presets import preset_overrides
+    from legosm.strict_yaml import merge_into
+
+    tree = preset_overrides(args.preset) if getattr(args, "preset", None) else {}
+    merge_into(tree, set_overrides(args.set))
+    return tree
+
+
+def _cmd_paper(args) -> int:
+    from sim.bench.paper import CONFIGS, SCENES, run_paper
+
+    def pick(items, names, what):
+        if not names:
+            return items
+        known = {i.key: i for i in items}
+        bad = [n for n in names if n not in known]
+        if bad:
+            raise LegosmError(f"--{what}: unknown {', '.join(bad)}; valid: {', '.join(known)}")
+        return tuple(known[n] for n in names)
+
+    console = _console()
+    rep = run_paper(args.out, _seeds(args.seeds), jobs=args.jobs, scenarios_dir=args.scenarios, force=args.force,
+                    progress=not args.quiet, keep_sequences=args.keep_sequences, console=console,
+                    peers=() if args.no_peers else ("kiss-icp", "genz-icp"),
+                    scenes=pick(SCENES, args.scene, "scene"), configs=pick(CONFIGS, args.config, "config"))
+    print(f"wrote {Path(args.out) / 'paper.md'} ({len(rep['scenes'])} scenes, seeds "
+          f"{', '.join(map(str, rep['seeds']))}; {rep['wall_s']:.0f} s)")
+    return 0
+
+
 def _cmd_regress(args) -> int:
     from rich.table import Table
 
@@ -157,7 +192,7 @@ def _cmd_regress(args) -> int:
     console = _console()
     scenarios = [Path(p) for p in args.scenarios] or _default_scenarios()
     res = regress(scenarios, _seeds(args.seeds), args.out, jobs=args.jobs, progress=not args.quiet,
-                  peers=tuple(args.peer or ()), slam_overrides=set_overrides(args.set),
+                  peers=tuple(args.peer or ()), slam_overrides=slam_overrides(args),
                   baseline=args.baseline, write_baseline=args.write_baseline)
     t = Table(title=f"regression over seeds {args.seeds}: {res.out}/summary.md")
     for c in ("scenario", "metric", "median", "worst", "bound", "result"):
@@ -374,6 +409,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output run folder (written atomically)")
     r.add_argument("--seed", type=int, help="seed (overrides the scenario's)")
     r.add_argument("--rerun", action="store_true", help="also write run.rrd for the rerun viewer")
+    r.add_argument("--preset", choices=PRESET_NAMES, default=None,
+                   help="SLAM preset under the --set overrides: default (ours), lego-loam (LeGO-LOAM's rules), "
+                        "lego-loam-sm (the paper's: LeGO-LOAM + SegMatch); see legosm/presets.py")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="SLAM config override, dotted key, YAML value (e.g. mapping.keyframe_distance_m=1.0)")
     r.add_argument("--peer", action="append", choices=PEERS,
@@ -395,6 +433,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, help="output folder")
     g.add_argument("--peer", action="append", choices=PEERS,
                    help="also run this peer odometry in every run (its ATE becomes peer_<name>_ate_rmse_m)")
+    g.add_argument("--preset", choices=PRESET_NAMES, default=None,
+                   help="SLAM preset under the --set overrides: default (ours), lego-loam (LeGO-LOAM's rules), "
+                        "lego-loam-sm (the paper's: LeGO-LOAM + SegMatch); see legosm/presets.py")
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="SLAM config override for every run, dotted key, YAML value (e.g. mapping.knn=8)")
     g.add_argument("--baseline", type=Path, metavar="SUMMARY_JSON",
@@ -404,6 +445,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="store this regression's per-metric statistics as a baseline file")
     g.add_argument("--quiet", action="store_true", help="no progress display")
     g.set_defaults(func=_cmd_regress)
+
+    pp = sub.add_parser("paper", help="the seed paper's comparison: LeGO-LOAM vs LeGO-LOAM-SM, Tables 1-5 -> paper.md",
+                        description="Bench-run the paper's scenes (reverse revisit, drift beyond the search radius, "
+                                    "aliasing mine, garage, looped corridor, narrow corridor) with the presets "
+                                    "lego-loam, lego-loam-sm and ours for every seed, in parallel, and write "
+                                    "OUT/paper.md (Tables 1-5 beside the paper's values, the loop-closure "
+                                    "comparison, a reading of every claim), OUT/figures/ and OUT/paper.json. Runs "
+                                    "already in OUT/runs are reused (resume); --force recomputes. Example: "
+                                    "legosm-bench paper --out runs/paper --seeds 3 --jobs 2")
+    pp.add_argument("--out", required=True, help="output folder")
+    pp.add_argument("--seeds", default="3", help="a count (3 = seeds 0,1,2) or a list (0,4,7); default 3")
+    pp.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2)), help="parallel runs (default: cores)")
+    pp.add_argument("--scenarios", default="scenarios", help="folder of the bundled scenario files")
+    pp.add_argument("--scene", action="append", help="only this scene (repeatable; default: all)")
+    pp.add_argument("--config", action="append", help="only this configuration (repeatable; default: all)")
+    pp.add_argument("--no-peers", action="store_true", help="skip the KISS-ICP and GenZ-ICP rows")
+    pp.add_argument("--keep-sequences", action="store_true",
+                    help="keep each run's simulated scans and map keyframes (about 0.7 GB per 100 s simulated)")
+    pp.add_argument("--force", action="store_true", help="recompute runs already in OUT/runs")
+    pp.add_argument("--quiet", action="store_true", help="no progress display")
+    pp.set_defaults(func=_cmd_paper)
 
     v = sub.add_parser("view", help="open a bench run's rerun recording (run.rrd) in the rerun viewer",
                        description="Open OUT/run.rrd (written by legosm-bench run --rerun) in the rerun viewer.")

@@ -24,6 +24,7 @@ import math
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -35,7 +36,7 @@ from legosm.progress import ProgressBar
 from sim.bench.run import METRICS_FILE, Check, check_expect, fmt_value, json_safe, run_bench
 from sim.bench.scenario import load_scenario
 
-__all__ = ["RegressResult", "Regression", "regress", "compare_baseline", "baseline_doc", "SUMMARY_KEYS",
+__all__ = ["RegressResult", "Regression", "regress", "run_job", "one_thread_env", "compare_baseline", "baseline_doc", "SUMMARY_KEYS",
            "HIGHER_IS_BETTER", "NOISE_MARGINS", "BASELINE_FORMAT"]
 
 BASELINE_FORMAT = "legosm-baseline/1"
@@ -132,7 +133,9 @@ def load_baseline(path) -> dict:
     return doc
 
 
-def _one(job) -> tuple[str, int, dict | None, str | None]:
+def run_job(job) -> tuple[str, int, dict | None, str | None]:
+    """One bench run of a worker process: ``job`` = (scenario path, seed, run folder, peers, SLAM overrides);
+    returns (scenario name, seed, metrics or None, error text or None)."""
     path, seed, run_out, peers, overrides = job
 
     try:
@@ -145,6 +148,21 @@ def _one(job) -> tuple[str, int, dict | None, str | None]:
 
 
 _worst = worst
+
+
+@contextmanager
+def one_thread_env():
+    """Thread-count variables set to 1 while worker processes start (they inherit them: one core per run)."""
+    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+    os.environ.update({k: "1" for k in _THREAD_VARS})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _stats(metric: str, raw: list) -> dict:
@@ -180,26 +198,17 @@ def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1
                  for p in loaded for s in seeds]
     results: dict[tuple[str, int], tuple[dict | None, str | None]] = {}
     t0 = time.perf_counter()
-    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-    os.environ.update({k: "1" for k in _THREAD_VARS})  # inherited by the workers: one core per run
-    try:
-        import multiprocessing as mp
+    import multiprocessing as mp
 
-        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=mp.get_context("spawn")) as pool, \
-                ProgressBar("regress", len(jobs_list), enabled=progress, count="{task.completed:.0f}/{task.total:.0f}"
-                            " runs", fields="{task.fields[last]}", console=console, last="") as bar:
-            futures = [pool.submit(_one, j) for j in jobs_list]
-            for f in as_completed(futures):
-                name, seed, metrics, err = f.result()
-                results[(name, seed)] = (metrics, err)
-                done = "error" if err else f"ATE {fmt_value(metrics['ate_rmse_m'])} m"
-                bar.update(advance=1, last=f"{name} seed {seed}: {done}")
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    with one_thread_env(), ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=mp.get_context("spawn")) as pool, \
+            ProgressBar("regress", len(jobs_list), enabled=progress, count="{task.completed:.0f}/{task.total:.0f}"
+                        " runs", fields="{task.fields[last]}", console=console, last="") as bar:
+        futures = [pool.submit(run_job, j) for j in jobs_list]
+        for f in as_completed(futures):
+            name, seed, metrics, err = f.result()
+            results[(name, seed)] = (metrics, err)
+            done = "error" if err else f"ATE {fmt_value(metrics['ate_rmse_m'])} m"
+            bar.update(advance=1, last=f"{name} seed {seed}: {done}")
     summary = {}
     for p, sc in loaded.items():
         runs = {s: results[(sc.name, s)] for s in seeds}

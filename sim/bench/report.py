@@ -19,7 +19,7 @@ from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from legosm.polyline import arc_length
 from legosm.types import Trajectory
 
-__all__ = ["plot_trajectory", "plot_errors", "plot_grid", "grid_categories", "CATEGORIES"]
+__all__ = ["plot_trajectory", "plot_errors", "plot_grid", "grid_categories", "CATEGORIES", "new_figure", "save_png"]
 
 DPI = 110
 _MAX_PIXELS = 1100  # longest side of a raster layer before priority pooling (about the axes pixel width)
@@ -41,13 +41,13 @@ _PEER_COLOURS = ("tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive
 
 # ----------------------------------------------------------------------------------------------- helpers
 
-def _figure(width_in: float, height_in: float) -> Figure:
+def new_figure(width_in: float, height_in: float) -> Figure:
     fig = Figure(figsize=(width_in, height_in), dpi=DPI)
     FigureCanvasAgg(fig)
     return fig
 
 
-def _save(fig: Figure, path) -> Path:
+def save_png(fig: Figure, path) -> Path:
     """Write ``fig`` to ``path`` (PNG) atomically; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -114,7 +114,7 @@ def plot_trajectory(path, gt: Trajectory, est: Trajectory, odom: Trajectory | No
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     pad = max(1.0, 0.05 * float(np.max(hi - lo)))
     lo, hi = lo - pad, hi + pad
-    fig = _figure(*_fig_size(*(hi - lo)))
+    fig = new_figure(*_fig_size(*(hi - lo)))
     ax = fig.add_subplot()
     if truth_grid is not None:
         _occupied_layer(ax, truth_grid)
@@ -165,7 +165,7 @@ def plot_trajectory(path, gt: Trajectory, est: Trajectory, odom: Trajectory | No
         handles.append(Patch(color=(0.78, 0.78, 0.78), label="truth occupied"))
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 5), fontsize=9, frameon=False)
     fig.tight_layout(rect=(0, (0.75 if len(handles) > 5 else 0.5) / fig.get_figheight(), 1, 1))
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 # --------------------------------------------------------------------------------------------- errors
@@ -183,7 +183,7 @@ def plot_errors(path, gt: Trajectory, est: Trajectory) -> Path:
     raw = ate(gt, est, align=False)
     g = gt.positions_xyz
     dist = arc_length(g)
-    fig = _figure(10.0, 4.8)
+    fig = new_figure(10.0, 4.8)
     ax = fig.add_subplot()
     ax.plot(dist, raw.errors, color="0.4", lw=1.2, label=f"unaligned (start-anchored), rmse {raw.rmse:.3f} m")
     ax.plot(dist, aligned.errors, color="tab:blue", lw=1.4, label="SE(3)-aligned")
@@ -197,7 +197,7 @@ def plot_errors(path, gt: Trajectory, est: Trajectory) -> Path:
     ax.grid(True, lw=0.4, alpha=0.5)
     ax.legend(loc="upper left", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 # ----------------------------------------------------------------------------------------------- grid
@@ -269,7 +269,7 @@ def plot_grid(path, built: OccupancyGrid, truth: OccupancyGrid, visible: np.ndar
     width_in = 11.0
     axes_w = (width_in - 1.3) / (1 if stacked else n)
     height_in = float(np.clip((n if stacked else 1) * (axes_w * ratio + 0.55) + 1.7, 3.5, 14.0))
-    fig = _figure(width_in, height_in)
+    fig = new_figure(width_in, height_in)
     axes = fig.subplots(n, 1, squeeze=False)[:, 0] if stacked else fig.subplots(1, n, squeeze=False)[0]
     shown_k = 1
     for ax, (a0, a1, b0, b1) in zip(axes, panels):
@@ -295,4 +295,4 @@ def plot_grid(path, built: OccupancyGrid, truth: OccupancyGrid, visible: np.ndar
                for _, key, label, rgb in CATEGORIES]
     fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=9, frameon=False)
     fig.tight_layout(rect=(0, 0.75 / height_in + 0.02, 1, 1))
-    return _save(fig, path)
+    return save_png(fig, path)

@@ -189,6 +189,7 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
     m.update(storage_bytes(out))
     m["dimensions"] = {}
     m["dimension_error_max_m"] = None
+    m["dimensions_unmeasured"] = None
     products = slam_result.maps
     if products is None:
         return m
@@ -203,9 +204,11 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
     m.update({k: s[k] for k in _MAP_KEYS})
     m.update({f"{k}_as_built": built[k] for k in _MAP_KEYS})
     m["dimensions"] = s["dimensions"]
-    errs = [abs(float(d[k])) for d in s["dimensions"].values() for k in ("length_error_m", "width_error_m")
-            if d.get(k) is not None and math.isfinite(float(d[k]))]
-    m["dimension_error_max_m"] = max(errs) if errs else None
+    # A side the map never showed is no small error: the maximum is null unless every dimension was measured.
+    vals = [d.get(k) for d in s["dimensions"].values() for k in ("length_error_m", "width_error_m")]
+    errs = [abs(float(v)) for v in vals if v is not None and math.isfinite(float(v))]
+    m["dimensions_unmeasured"] = len(vals) - len(errs) if vals else None
+    m["dimension_error_max_m"] = max(errs) if errs and len(errs) == len(vals) else None
     m["map_build_s"] = float(sum(products.timing_s.values()))
     m["map_score_s"] = time.perf_counter() - t0
     art["aligned_grid"] = aligned.grid

@@ -149,3 +149,21 @@ def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
     ok = tmp_path / "ok.yaml"
     ok.write_text("loop:\n  method: none\n")
     assert load_config(ok).loop.method == "none"
+
+
+def test_preset_runs_lego_loam_rules_under_a_config_file(sequence, tmp_path, capsys):
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text("mapping:\n  knn: 6\n")
+    out = tmp_path / "slam"
+    code, err = run(["slam", str(sequence), "--out", str(out), "--quiet", "--no-maps", "--preset", "lego-loam",
+                     "--config", str(cfg)], capsys)
+    assert code == 0, err
+    slam = __import__("yaml").safe_load((out / "config.yaml").read_text())["slam"]
+    assert slam["mapping"]["interval_s"] == 0.3 and slam["odometry"]["step_scale"] == 0.05  # the preset
+    assert slam["mapping"]["knn"] == 6 and slam["loop"]["method"] == "euclidean"  # the file on top
+    est = read_tum(out / "trajectory.tum")
+    T_true = np.linalg.matrix_power(STEP, N - 1)
+    assert np.linalg.norm(est.poses[-1][:3, 3] - T_true[:3, 3]) < 0.5  # LeGO-LOAM's rules track this room too
+    with pytest.raises(SystemExit) as exc:
+        main(["slam", str(sequence), "--out", str(tmp_path / "x"), "--preset", "loam"])
+    assert exc.value.code == 2 and "invalid choice: 'loam'" in capsys.readouterr().err

@@ -120,3 +120,29 @@ def test_motion_per_period_scales_a_motion_in_time():
     half = motion_per_period(M, dt_s=0.2, period_s=0.1)
     assert np.allclose(half @ half, M, atol=1e-12)
     assert np.allclose(motion_per_period(M, 0.0, 0.1), np.eye(4))
+
+
+def test_lego_loam_step_scale_takes_five_percent_of_each_step():
+    """LeGO-LOAM takes 5 % of each Gauss-Newton step (``odometry.step_scale`` 0.05): one iteration of the edge
+    step moves the estimate exactly 0.05 of the full step's way (same correspondences, same Jacobian), and its
+    25 damped iterations from a guess 10 cm off end closer to the truth than the guess."""
+    from legosm.presets import preset_config
+
+    cfg = preset_config("lego-loam")
+    M = se3_exp(np.array([0.08, 0.01, 0.004, np.radians(0.05), np.radians(-0.05), np.radians(0.4)]))
+    fa = frontend(synthetic.cast(VLP16, START), np.eye(4), cfg)
+    fb = frontend(synthetic.cast(VLP16, START @ M), np.eye(4), cfg)
+    guess = M @ se3_exp(np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0]))
+
+    def moved(**update):
+        odo = ScanToScanOdometry(cfg.odometry.model_copy(update=update))
+        odo.set_reference(*fa[4:])
+        return se3_log(np.linalg.inv(guess) @ odo.register(fb[0], fb[2], T_guess=guess, gate=False).T_prev_cur)
+
+    full, damped = moved(max_iterations=1, step_scale=1.0), moved(max_iterations=1)
+    assert np.linalg.norm(full[:3]) > 0.01
+    np.testing.assert_allclose(damped, 0.05 * full, rtol=0.02, atol=5e-5)  # step 2 starts from step 1
+    odo = ScanToScanOdometry(cfg.odometry)
+    odo.set_reference(*fa[4:])
+    res = odo.register(fb[0], fb[2], T_guess=guess, gate=False)
+    assert pose_error(res.T_prev_cur, M)[0] < 0.5 * pose_error(guess, M)[0]
