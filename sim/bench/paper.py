@@ -394,12 +394,12 @@ def _figures(out: Path, rep: dict, seeds, scenes, configs) -> dict:
         name = f"figures/trajectories_{sc.key}.png"
         save_png(fig, out / name)
         figs[sc.key] = name
-        if sc.role == "dimensions":
-            main = "lego-loam-sm" if "lego-loam-sm" in rep["scenes"][sc.key]["configs"] else cfgs[0].key
-            figs[f"{sc.key}_grid"] = _grid_figure(out, out / "runs" / sc.key / main / f"seed{seed}",
-                                                  rep["scenes"][sc.key]["configs"][main]["dimensions"],
-                                                  f"figures/grid_{sc.key}.png", seed,
-                                                  rep["configs"][main]["label"])
+        if sc.role == "dimensions":  # the paper's method and ours, each on its own grid
+            figs[f"{sc.key}_grid"] = [
+                _grid_figure(out, out / "runs" / sc.key / c.key / f"seed{seed}",
+                             rep["scenes"][sc.key]["configs"][c.key]["dimensions"],
+                             f"figures/grid_{sc.key}_{c.key}.png", seed, c.label)
+                for c in cfgs if c.key in ("lego-loam-sm", "ours")]
     return figs
 
 
@@ -514,8 +514,8 @@ def paper_md(rep: dict, figs: dict) -> str:
     for k, s in scenes.items():
         if k in figs:
             L += [f"![{s['title']}]({figs[k]})", ""]
-        if f"{k}_grid" in figs:
-            L += [f"![Table 4 rectangles]({figs[k + '_grid']})", ""]
+        for g in figs.get(f"{k}_grid", ()):
+            L += [f"![Table 4 rectangles]({g})", ""]
     return "\n".join(L).rstrip() + "\n"
 
 
@@ -670,7 +670,8 @@ def _table4(rep) -> list[str]:
 def _table5(rep) -> list[str]:
     L = ["## Table 5: map storage", "",
          "Bytes of the products as written: `map.pcd` (binary PCD of the 0.05 m voxel map), `octomap.bt`, the grid "
-         "(`grid.pgm` + `grid.yaml`); median over seeds, configuration LeGO-LOAM-SM. The paper's point cloud is its "
+         "(`grid.pgm` + `grid.yaml`); median over seeds, configuration ours (whose maps are right; LeGO-LOAM-SM's "
+         "wrecked garage map spans a larger area and stores more). The paper's point cloud is its "
          "raw accumulated map (MB), ours a voxel map: the ratio pcd : grid is not the paper's (issue 22 adds the raw "
          "cloud).", "",
          "| scene | paper cloud MB | paper octomap KB | paper grid KB | map.pcd MB | octomap.bt KB | grid KB | "
@@ -678,7 +679,7 @@ def _table5(rep) -> list[str]:
     for sk, s in rep["scenes"].items():
         if not s["paper_scene"]:
             continue
-        st = s["configs"].get("lego-loam-sm")
+        st = s["configs"].get("ours") or s["configs"].get("lego-loam-sm")
         p = PAPER["table5"][s["paper_scene"]]
         if not st:
             continue

@@ -31,7 +31,8 @@ def test_paper_report_is_complete_resumable_and_byte_stable(tmp_path):
                     "## Table 5", "## Figures"):
         assert heading in md
     assert "46.803 x 1.822" in md  # the paper's Table 4 truth beside ours
-    for f in ("figures/trajectories_reverse.png", "figures/trajectories_narrow.png", "figures/grid_narrow.png"):
+    for f in ("figures/trajectories_reverse.png", "figures/trajectories_narrow.png",
+              "figures/grid_narrow_lego-loam-sm.png"):
         assert (a / f).stat().st_size > 1000 and f in md
     # the numbers are the runs' own
     m = json.loads((a / "runs" / "narrow" / "lego-loam-sm" / "seed0" / "metrics.json").read_text())
@@ -46,7 +47,7 @@ def test_paper_report_is_complete_resumable_and_byte_stable(tmp_path):
     assert (a / "paper.md").read_text() == md
     # a fresh folder: the same bytes (report, numbers and figures)
     run_paper(b, [0], jobs=2, scenarios_dir=d, progress=False, peers=(), scenes=scenes, configs=configs)
-    for f in ("paper.md", "paper.json", "figures/trajectories_narrow.png", "figures/grid_narrow.png"):
+    for f in ("paper.md", "paper.json", "figures/trajectories_narrow.png", "figures/grid_narrow_lego-loam-sm.png"):
         assert (a / f).read_bytes() == (b / f).read_bytes(), f
 
 
