@@ -21,10 +21,8 @@ def _variant(args):
     from legosm.metrics.trajectory import associate
     from legosm.presets import LEGO_LOAM, nested_overrides
 
-    ov = {f.key: f.value for f in LEGO_LOAM if f.key != reverted}
+    ov = {} if reverted == "default" else {f.key: f.value for f in LEGO_LOAM if f.key != reverted}
     ov.update({"maps.enabled": False, "loop.method": "none"})
-    if reverted == "default":
-        ov = {"maps.enabled": False, "loop.method": "none"}
     cfg = LegoSMConfig().with_overrides(nested_overrides(ov))
     src = open_source(seq)
     res = run_slam(src, None, cfg, progress=False, limit=limit)

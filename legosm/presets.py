@@ -99,13 +99,16 @@ def preset_names() -> list[str]:
 
 
 def nested_overrides(flat: dict[str, Any]) -> dict:
-    """``{"a.b": v}`` -> ``{"a": {"b": v}}`` (tuples become lists, as YAML would give them)."""
+    """``{"a.b": v}`` -> ``{"a": {"b": v}}`` (tuples become lists, as YAML would give them); ConfigError when a
+    key uses a name as a section that another key set to a value."""
     out: dict = {}
     for key, value in flat.items():
         node = out
         *parents, leaf = key.split(".")
         for p in parents:
             node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{key}: {p} is set to a value and used as a section")
         node[leaf] = list(value) if isinstance(value, tuple) else value
     return out
 

@@ -136,19 +136,20 @@ def set_overrides(items) -> dict:
     """``["a.b=1", ...]`` -> nested dict; values parsed as YAML. Errors name the item."""
     import yaml
 
-    tree: dict = {}
+    from legosm.errors import ConfigError
+    from legosm.presets import nested_overrides
+
+    flat, item_of = {}, {}
     for item in items or ():
         key, eq, val = item.partition("=")
         if not eq or not key or any(not k for k in key.split(".")):
             raise LegosmError(f"--set {item!r}: expected KEY=VALUE with a dotted config key, e.g. mapping.knn=8")
-        node = tree
-        *head, last = key.split(".")
-        for h in head:
-            node = node.setdefault(h, {})
-            if not isinstance(node, dict):
-                raise LegosmError(f"--set {item!r}: {h} is set to a value and used as a section")
-        node[last] = yaml.safe_load(val)
-    return tree
+        flat[key], item_of[key] = yaml.safe_load(val), item
+    try:
+        return nested_overrides(flat)
+    except ConfigError as exc:  # "<key>: <section> is set to a value and used as a section"
+        key, _, why = str(exc).partition(": ")
+        raise LegosmError(f"--set {item_of[key]!r}: {why}") from None
 
 
 def slam_overrides(args) -> dict:

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from legosm.errors import LegosmError
-from legosm.presets import preset_overrides
+from legosm.presets import nested_overrides, preset_overrides
 from legosm.strict_yaml import merge_into
 
 __all__ = ["Scene", "Config", "SCENES", "CONFIGS", "PAPER", "run_paper", "paper_md", "revisit_separation"]
@@ -58,8 +58,6 @@ class Config:
     roles: tuple = ("loops", "return", "dimensions")
 
     def slam_overrides(self) -> dict:
-        from legosm.presets import nested_overrides
-
         tree = preset_overrides(self.preset)
         merge_into(tree, nested_overrides(self.overrides))
         return tree
@@ -118,8 +116,8 @@ def _jobs(scenarios_dir: Path, out: Path, seeds, scenes, configs, peers_scene: s
 
 
 def run_paper(out, seeds, *, jobs: int = 2, scenarios_dir="scenarios", force: bool = False, progress: bool = True,
-              keep_sequences: bool = False, console=None, peers: tuple = ("kiss-icp", "genz-icp"), peers_scene: str | None = "corridor",
-              scenes=SCENES, configs=CONFIGS) -> dict:
+              keep_sequences: bool = False, console=None, peers: tuple = ("kiss-icp", "genz-icp"),
+              peers_scene: str | None = "corridor", scenes=SCENES, configs=CONFIGS) -> dict:
     """Run the report's bench runs and write ``OUT/paper.md`` (see the module doc); returns the report dict."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -557,8 +555,7 @@ def _table1(rep) -> list[str]:
         a, b, o = (s["configs"].get(k) for k in ("lego-loam", "lego-loam-sm", "ours"))
         if not (a and b):
             continue
-        dev = {k: {**st["length_deviation_m"], "median": _absmed(st["length_deviation_m"]),
-                   "worst": _absworst(st["length_deviation_m"])} for k, st in (("a", a), ("b", b), ("o", o)) if st}
+        dev = {k: _abs(st["length_deviation_m"]) for k, st in (("a", a), ("b", b), ("o", o)) if st}
         L.append(f"| {sk} | {_f(a['length_gt_m']['median'])} | {_mw(a['length_est_m'])} | {_mw(dev['a'])} | "
                  f"{_mw(b['length_est_m'])} | {_mw(dev['b'])} | {_improvement(dev['a']['median'], dev['b']['median'])}"
                  f" | {_mw(o['length_est_m']) if o else '—'} | {_mw(dev['o']) if o else '—'} |")
@@ -567,18 +564,14 @@ def _table1(rep) -> list[str]:
             if st and st.get("median") is not None:
                 d = o[f"peer_{n}_length_deviation_m"]
                 L.append(f"| {sk}, peer {n} (odometry) | | | | | | | {_mw(st)} | "
-                         f"{_f(_absmed(d))} ({_f(_absworst(d))}) |")
+                         f"{_mw(_abs(d))} |")
     return L
 
 
-def _absmed(st):
+def _abs(st: dict) -> dict:
+    """Median and worst of the magnitudes of a signed stat's per-seed values (None when it has none)."""
     vals = [abs(v) for v in st["values"] if v is not None]
-    return float(np.median(vals)) if vals else None
-
-
-def _absworst(st):
-    vals = [abs(v) for v in st["values"] if v is not None]
-    return max(vals) if vals else None
+    return {"median": float(np.median(vals)), "worst": max(vals)} if vals else {"median": None, "worst": None}
 
 
 def _table2(rep) -> list[str]:
@@ -648,12 +641,11 @@ def _table4(rep) -> list[str]:
     s = rep["scenes"].get("narrow")
     if not s:
         return L[:2] + ["(scene not run)"]
-    names = {"corridor": "corridor", "obstacle_A": "obstacle_A", "obstacle_B": "obstacle_B", "obstacle_C": "obstacle_C"}
     dims_b = (s["configs"].get("lego-loam-sm") or {}).get("dimensions", {})
     dims_o = (s["configs"].get("ours") or {}).get("dimensions", {})
     for n in sorted(set(dims_b) | set(dims_o)):
         d0 = dims_b.get(n) or dims_o.get(n)
-        p = PAPER["table4"].get(names.get(n, n))
+        p = PAPER["table4"].get(n)
         cells = []
         for d in (dims_b.get(n), dims_o.get(n)):
             if not d or d["length_m"]["median"] is None:
