@@ -405,18 +405,29 @@ class GroundPlaneConfig(_Strict):
     iterations: int = Field(default=3, ge=1)
     max_tilt_deg: float = Field(default=30.0, gt=0, le=90)
     """A fitted plane tilted more than this is not a floor (the piece borrows its neighbour's)."""
+    fit_radius_m: float | None = Field(default=6.0, gt=0)
+    """A piece's plane is fitted to its points within this distance (xy) of the route; None: all its points."""
+    step_m: float | None = Field(default=0.06, gt=0)
+    """Drivable floor (:mod:`legosm.maps.drivable_floor`): GPF ground is floor only where it joins the fitted floor
+    in steps of at most this (a speed bump's flank: 0.04 m per 5 cm cell); the tops of wheel stops, kerbs and
+    walkways (0.12-0.15 m, inside GPF's 0.12 m) become obstacles. None: GPF's ground as it is (the paper's)."""
     segment_m: float = Field(default=2.0, gt=0)
     """Route length covered by one plane: points belong to the nearest map keyframe; keyframes are grouped in
     pieces of this much travel, so a sloped or stepped roadway gets one plane per piece."""
 
 
 class OutlierConfig(_Strict):
-    """Statistical outlier removal (open3d's SOR) of the non-ground map, as the seed paper §5.1 (k 15, eps 0.2)."""
+    """Statistical outlier removal (SOR) of the non-ground map, the seed paper §5.1's (k 15, eps 0.2) made range-aware
+    (:mod:`legosm.maps.outliers`)."""
 
     enabled: bool = True
     neighbours: int = Field(default=15, ge=1)
-    std_ratio: float = Field(default=0.2, gt=0)
-    """A point goes when its mean distance to its k neighbours exceeds the global mean + std_ratio * std."""
+    std_ratio: float = Field(default=2.0, gt=0)
+    """A point goes when its statistic exceeds the global mean + std_ratio * std. The paper's 0.2 is for the plain
+    statistic; on the range-normalised one, 2.0 keeps 97 % of a garage's structure (0.2 keeps 74 %)."""
+    range_normalised: bool = True
+    """Judge each point's neighbour distance against the spacing expected at its range from the nearest map
+    keyframe (True), or against one global density as open3d's SOR does (False, the paper's)."""
 
 
 class OctoMapConfig(_Strict):
@@ -426,12 +437,19 @@ class OctoMapConfig(_Strict):
     clearing: bool = True
     """Free-space clearing: rays mark the voxels they cross free (floor rays too, their floor voxel included),
     so a pedestrian is erased by later rays through where they stood. False: endpoints only."""
-    prob_hit: float = Field(default=0.55, gt=0.5, lt=1)
+    prob_hit: float = Field(default=0.6, gt=0.5, lt=1)
     """OctoMap's default is 0.7 (log-odds +0.85 against a miss's -0.41: a voxel hit once needs 2.1 crossing rays
-    to be free again). 0.55 (+0.20) makes a hit weigh half a miss. Narrow corridor short with true poses, SOR on:
-    ghost cells 34 -> 2, IoU 0.76 -> 0.84, static-obstacle recall 1.00 -> 0.988 (its faces are crossed by grazing
-    rays); 0.6 with prob_miss 0.3 (the same ratio) measured the same."""
+    to be free again). 0.6 (+0.41) makes a hit weigh one miss. Narrow corridor crowd (10 people, seed 0, rays
+    stopped before grazing endpoints): 0.55 leaves no ghost cell but erodes obstacle edges (static-obstacle recall
+    0.94); 0.6: 4 ghost cells, recall 0.98, SA/DA 0.991/0.991; 0.7: 44 ghost cells, DA 0.94."""
     prob_miss: float = Field(default=0.4, gt=0, lt=0.5)
+    grazing_margin_m: float = Field(default=0.03, ge=0)
+    """A ray stops clearing this / sin(incidence) before its endpoint, so grazing rays do not wear away the surface
+    they end on (:mod:`legosm.maps.octomap`); 0: OctoMap's insertion exactly."""
+    grazing_max_m: float = Field(default=3.0, gt=0)
+    """The longest such stop (m)."""
+    min_crossing_m: float = Field(default=0.0125, ge=0)
+    """A voxel a ray runs through for less than this (a corner clipped) gets no miss; 0: OctoMap's walk."""
     clamping_min: float = Field(default=0.1192, gt=0, lt=0.5)
     clamping_max: float = Field(default=0.971, gt=0.5, lt=1)
     """OctoMap's clamping thresholds (its defaults): how much free / occupied evidence a voxel remembers."""
@@ -455,6 +473,9 @@ class MapsConfig(_Strict):
     """A mapped scan becomes a map keyframe (keeps its whole deskewed cloud) this far from the previous one..."""
     keyframe_interval_s: float = Field(default=2.0, gt=0)
     """... or this long after it, so people walking past a stopped robot are seen again and cleared."""
+    keyframe_max_tilt_rate_dps: float | None = Field(default=5.0, gt=0)
+    """No map keyframe while roll/pitch change faster than this (deg/s; a bump under a crawler: up to 58), where
+    the constant-velocity deskew bends the sweep; None: no such check (:mod:`legosm.map_recorder`)."""
     keyframe_leaf_m: float = Field(default=0.05, gt=0)
     """Voxel (centroid) size of a map keyframe's cloud, lidar frame."""
     max_range_m: float = Field(default=25.0, gt=0)

@@ -173,7 +173,7 @@ class LegoSM:
         self._last_loop_stamp = -np.inf
         self._rejections = 0  # consecutive rejected odometry steps
         self._timer = StageTimer(STAGES)
-        self.counters = {"dropped_nonfinite": 0, "skipped_scans": 0, "time_from_azimuth": 0,
+        self.counters = {"points_in": 0, "dropped_nonfinite": 0, "skipped_scans": 0, "time_from_azimuth": 0,
                          "degenerate_odometry": 0, "degenerate_mapping": 0, "mapped": 0,
                          "rejected_odometry": 0, "rejected_mapping": 0}
 
@@ -207,6 +207,7 @@ class LegoSM:
         tm = self._timer.scan()
         scan, dropped = self._clean(scan)
         self.counters["dropped_nonfinite"] += dropped
+        self.counters["points_in"] += len(scan)
         dt = stamp - track.stamps[-1] if track.stamps else 0.0
         period = self.sensor.period_s
 

@@ -21,3 +21,11 @@ expect:
   length_error_pct: {max: 0.5}  # the paper's Table 1 criterion
   end_drift_m: {max: 0.1}       # within 10 cm after the return: what Table 3 measures
   loops_false: {max: 0}         # one false loop bends the whole map
+  # Map goals (issue 22), written by hand: what CI map-accuracy checks and a navigating robot need.
+  grid_precision: {min: 0.95}        # on observable cells, 1-cell tolerance
+  grid_recall: {min: 0.95}
+  grid_iou: {min: 0.8}
+  static_obstacle_recall: {min: 0.98}
+  dynamic_ghost_cells: {max: 0}
+  grid_recall_as_built: {min: 0.9}   # the grid as written, what the robot navigates by
+  objects_missing: {max: 0}          # every wheel stop, column, obstacle, conveyor stand the sensor saw

@@ -15,8 +15,8 @@ slam:
 
 # Goals (issue 17): the accuracy a user of the map needs, written by hand, never fitted to a measured run
 # (every bound binds the worst seed). Regressions against the last measured state are a separate check:
-# `legosm-bench regress --baseline OLD/summary.json`. Map-accuracy goals (grid IoU / recall) follow with
-# issue 22; until then a baseline guards them.
+# `legosm-bench regress --baseline OLD/summary.json`. The map goals of issue 22 are in this world's
+# full-length scenario; a baseline guards this run's map scores.
 expect:
   ate_rmse_pct: {max: 0.3}      # 3 mm per metre travelled: a fitting placed within ~10 cm anywhere on the route
   length_error_pct: {max: 0.5}  # the paper's Table 1 criterion: surveyed route length within 0.5 %

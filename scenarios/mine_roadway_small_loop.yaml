@@ -21,3 +21,11 @@ expect:
   ate_rmse_pct: {max: 0.3}      # 3 mm per metre travelled
   loops_false: {max: 0}         # an aliased loop moves the map by an arch spacing or a roadway
   loops_true: {min: 1}          # the return to the start is recognised
+  # Map goals (issue 22), written by hand: what CI map-accuracy checks and a navigating robot need.
+  grid_precision: {min: 0.95}        # on observable cells, 1-cell tolerance
+  grid_recall: {min: 0.95}
+  grid_iou: {min: 0.8}
+  static_obstacle_recall: {min: 0.98}
+  dynamic_ghost_cells: {max: 0}
+  grid_recall_as_built: {min: 0.9}   # the grid as written, what the robot navigates by
+  objects_missing: {max: 0}          # every wheel stop, column, obstacle, conveyor stand the sensor saw

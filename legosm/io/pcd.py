@@ -14,21 +14,28 @@ import numpy as np
 from legosm.errors import FormatError
 from legosm.io.atomic import atomic_write_bytes
 
-__all__ = ["write_pcd", "read_pcd"]
+__all__ = ["write_pcd", "read_pcd", "pcd_bytes"]
 
 _TYPES = {("F", 4): np.float32, ("F", 8): np.float64, ("U", 1): np.uint8, ("U", 2): np.uint16,
           ("U", 4): np.uint32, ("I", 1): np.int8, ("I", 2): np.int16, ("I", 4): np.int32,
           ("U", 8): np.uint64, ("I", 8): np.int64}
 
 
+def _pcd_header(n: int) -> bytes:
+    return ("# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
+            f"COUNT 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n").encode("ascii")
+
+
+def pcd_bytes(n: int) -> int:
+    """Size in bytes of the binary PCD :func:`write_pcd` writes for ``n`` points (12 bytes each + header)."""
+    return len(_pcd_header(int(n))) + 12 * int(n)
+
+
 def write_pcd(path: str | Path, xyz: np.ndarray) -> Path:
     """Write (N, 3) points as a binary PCD (float32 x y z). Returns the path."""
     xyz = np.ascontiguousarray(np.asarray(xyz, dtype=np.float32).reshape(-1, 3))
-    n = len(xyz)
-    header = ("# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
-              f"COUNT 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n")
     path = Path(path)
-    atomic_write_bytes(path, header.encode("ascii") + xyz.tobytes())
+    atomic_write_bytes(path, _pcd_header(len(xyz)) + xyz.tobytes())
     return path
 
 

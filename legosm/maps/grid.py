@@ -1,7 +1,11 @@
 """The 2-D occupancy grid, projected from the OctoMap in the robot's height band above the local floor.
 
 * **Local floor** (:class:`FloorMap`): per cell, the mean height of the ground points (GPF)
-  in it; cells without ground take the nearest cell's value.
+  in it; a cell without ground (under a car, on a walkway's top) takes the nearest ground cell's
+  value, or the median floor of the nearest 0.5 m block with ground where that lies more than
+  5 cm lower (a grade or a bump changes less over a block): a few floor
+  points on a kerb's edge must not lift the floor of the whole walkway behind it out of the band
+  (parking garage: walkway recall 0.40 -> 0.99).
 * A cell is **occupied** when an occupied leaf voxel's centre lies in the band
   ``[floor + band_m[0], floor + band_m[1]]`` over it, **free** when not occupied and either a
   free leaf overlaps the band over it (a ray crossed it) or the floor was seen in it (ground
@@ -69,8 +73,37 @@ def floor_map(ground_xyz: np.ndarray, extent_xyz: np.ndarray, resolution: float,
     seen = (cnt > 0).reshape(h, w)
     z = np.where(seen, zsum.reshape(h, w) / np.maximum(cnt.reshape(h, w), 1), 0.0)
     _, (ii, jj) = ndimage.distance_transform_edt(~seen, return_indices=True)
-    fm.z, fm.seen = z[ii, jj], seen
+    fill = z[ii, jj]
+    block = _block_floor(z, seen, resolution)
+    fill = np.where(fill - block > _KERB_M, block, fill)
+    fm.z, fm.seen = np.where(seen, z, fill), seen
     return fm
+
+
+_KERB_M = 0.05  # the nearest cell lies this much above its block's median: it is a kerb's edge, not the floor
+
+
+def _block_floor(z: np.ndarray, seen: np.ndarray, resolution: float, block_m: float = 0.5) -> np.ndarray:
+    """(H, W): per cell, the median floor height of the nearest ``block_m`` block holding seen cells (a block's
+    median ignores a drain channel or a kerb's edge inside it; a grade moves it by a block's rise only)."""
+    from scipy import ndimage
+
+    h, w = z.shape
+    b = max(1, int(round(block_m / resolution)))
+    hb, wb = -(-h // b), -(-w // b)
+    ii, jj = np.nonzero(seen)
+    blk = (ii // b) * wb + jj // b
+    order = np.lexsort((z[ii, jj], blk))
+    blk_s, z_s = blk[order], z[ii, jj][order]
+    starts = np.flatnonzero(np.r_[True, blk_s[1:] != blk_s[:-1]])
+    counts = np.diff(np.r_[starts, len(blk_s)])
+    med = np.zeros(hb * wb)
+    has = np.zeros(hb * wb, dtype=bool)
+    med[blk_s[starts]] = z_s[starts + (counts - 1) // 2]
+    has[blk_s[starts]] = True
+    _, (bi, bj) = ndimage.distance_transform_edt(~has.reshape(hb, wb), return_indices=True)
+    near = med.reshape(hb, wb)[bi, bj]
+    return np.repeat(np.repeat(near, b, axis=0), b, axis=1)[:h, :w]
 
 
 def band_boxes(floor: FloorMap, band_m: tuple[float, float], tile_m: float = 4.0) -> np.ndarray:

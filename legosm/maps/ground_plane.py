@@ -2,7 +2,11 @@
 
 Every map point belongs to its nearest map keyframe (xy); keyframes are grouped into pieces
 of ``segment_m`` travel; each piece fits its own plane, so grades, steps and bumps are
-followed piece by piece. Per piece (Zermas' Algorithm 1, with the paper's Th_dist):
+followed piece by piece. A piece's plane is fitted to its points within ``fit_radius_m`` of the
+route (the floor the robot drives on; a piece reaches 25 m across a garage, where a ramp down
+to the next level or a few misregistered returns below the floor would otherwise be its
+"lowest points" and tilt the plane by 5-10 deg), then judges all its points. Per piece
+(Zermas' Algorithm 1, with the paper's Th_dist):
 
 1. LPR: the mean height of the ``lpr_points`` lowest points;
 2. seeds: the points lower than LPR + ``seed_height_m``;
@@ -75,7 +79,7 @@ def fit_ground(xyz: np.ndarray, route_xyz: np.ndarray, cfg: GroundPlaneConfig = 
     ground = np.zeros(len(xyz), dtype=bool)
     if len(xyz) == 0 or len(route_xyz) == 0:
         return GroundFit(ground, np.full((0, 4), np.nan), np.zeros(len(xyz), dtype=np.int64))
-    _, nearest = cKDTree(route_xyz[:, :2]).query(xyz[:, :2], workers=-1)
+    dist, nearest = cKDTree(route_xyz[:, :2]).query(xyz[:, :2], workers=-1)
     piece = route_pieces(route_xyz, cfg.segment_m)[nearest]
     n_pieces = int(piece.max()) + 1
     planes = np.full((n_pieces, 4), np.nan)
@@ -84,6 +88,8 @@ def fit_ground(xyz: np.ndarray, route_xyz: np.ndarray, cfg: GroundPlaneConfig = 
     min_nz = np.cos(np.radians(cfg.max_tilt_deg))
     for s in range(n_pieces):
         idx = order[bounds[s]:bounds[s + 1]]
+        if cfg.fit_radius_m is not None:
+            idx = idx[dist[idx] <= cfg.fit_radius_m]
         if len(idx) < 3:
             continue
         p = xyz[idx]

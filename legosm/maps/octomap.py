@@ -22,13 +22,22 @@ Casting rays to fewer points (one per 0.1-0.2 m voxel) was measured slower, not 
 rays leave the free space speckled, so OctoMap prunes less (parking garage short: 7.9-9.2 M leaves
 against 6.3 M) and the insertion and the grid projection both grow.
 
+**Grazing rays** (``grazing_margin_m`` > 0, legosm's default; 0 is OctoMap's insertion exactly): a ray that
+meets its surface at a small incidence angle runs within a voxel of that surface for a long stretch before
+its endpoint, and OctoMap's walk marks those surface voxels free: the walls of a corridor, a walkway's top
+and the ceiling wear away under the far rays (narrow corridor with a crowd: 36 % of the static map points
+ended in free voxels). Each ray therefore stops clearing ``grazing_margin_m / sin(incidence)`` before its
+endpoint (:func:`grazing_stops`, at most ``grazing_max_m``): it still clears everything more than the margin
+off the surface it ends on, so a person standing 0.1 m from a wall is crossed and cleared by the rays that hit
+the wall behind them, at any angle.
+
 With ``clearing`` off, only the obstacle endpoints are inserted (occupancy without rays), so
 nothing ever becomes free: the comparison that shows what free-space clearing removes.
 
 With OctoMap's ``prob_hit`` 0.7 / ``prob_miss`` 0.4 (log-odds +0.85 / -0.41), a voxel hit in n
 keyframes is free again after more than 2.09 n later keyframes whose rays cross it (a person seen
 in 3 keyframes needs 7, tests/legosm/maps/test_octomap.py); with legosm's default ``prob_hit``
-0.55 (+0.20), after more than n / 2.
+0.6 (+0.41), after more than n.
 """
 from __future__ import annotations
 
@@ -40,9 +49,9 @@ import numpy as np
 from legosm.config import OctoMapConfig
 from legosm.errors import FormatError
 from legosm.maps.octree_bt import PrunedOctree, prune_octree
-from legosm.maps.voxel_logodds import TREE_MAX_KEY, VoxelLogOdds, octomap_keys, voxel_offset
+from legosm.maps.voxel_logodds import TREE_MAX_KEY, VoxelLogOdds, octomap_keys
 
-__all__ = ["POINT_DROP", "POINT_GROUND", "POINT_OBSTACLE", "build_octomap", "OctoMap", "OctreeLeaves", "octree_leaves",
+__all__ = ["POINT_DROP", "POINT_GROUND", "POINT_OBSTACLE", "build_octomap", "grazing_stops", "OctoMap", "OctreeLeaves", "octree_leaves",
            "serialise_bt", "read_bt"]
 
 POINT_DROP, POINT_GROUND, POINT_OBSTACLE = 0, 1, 2
@@ -60,6 +69,9 @@ def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConf
     origins = keyframes.origins
     res = float(cfg.resolution_m)
     vox = _voxels_for(world, origins, cfg)
+    short = None
+    if cfg.clearing and cfg.grazing_margin_m > 0:
+        short = grazing_stops(world, keyframes, label != POINT_DROP, cfg)
     to_miss = np.float32(_logit(cfg.prob_miss) - _logit(cfg.prob_hit))  # as pyoctomap's updateNodes casts it
     for k in range(len(keyframes)):
         a, b = keyframes.offsets[k], keyframes.offsets[k + 1]
@@ -71,7 +83,11 @@ def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConf
             rays = np.concatenate([obstacle, ground])
             if len(rays):
                 # one insertion: every voxel this keyframe's rays cross gets one miss, however many cross it
-                vox.insert(rays, o)
+                sh = None
+                if short is not None:
+                    s_k = short[a:b]
+                    sh = np.concatenate([s_k[lab == POINT_OBSTACLE], s_k[lab == POINT_GROUND]])
+                vox.insert(rays, o, sh, cfg.min_crossing_m)
                 gk = _unique_rows(np.floor(ground / res).astype(np.int64))
                 if len(ok) and len(gk):
                     gk = gk[~_rows_in(gk, ok)]
@@ -83,6 +99,34 @@ def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConf
             progress(k + 1, len(keyframes))
     pruned = prune_octree(vox, release=not keep_log_odds)
     return OctoMap(vox if keep_log_odds else None, pruned, res)
+
+
+def grazing_stops(world: np.ndarray, keyframes, use: np.ndarray, cfg: OctoMapConfig) -> np.ndarray:
+    """(N,) metres before its endpoint at which each stored point's ray stops clearing: ``grazing_margin_m`` /
+    sin(incidence), the stretch over which the ray runs within the margin of the surface it ends on (surface
+    normal from the 12 nearest map voxels; a neighbourhood that spans no plane gets the bare margin), capped
+    at ``grazing_max_m`` (module docstring)."""
+    from legosm.knn import KnnIndex
+    from legosm.maps.pointcloud import global_map
+    from legosm.pca import neighbourhood_pca
+
+    out = np.full(len(world), float(cfg.grazing_margin_m))
+    gm = global_map(world[use], cfg.resolution_m)
+    if len(gm.xyz) < 12:
+        return out
+    _, nb = KnnIndex(gm.xyz).query(gm.xyz, 12)
+    _, lam, normal, _, _ = neighbourhood_pca(gm.xyz[nb])
+    planar = lam[:, 1] > 0.1 * lam[:, 2]
+    idx = np.flatnonzero(use)
+    n = normal[gm.point_voxel]
+    k_of = np.repeat(np.arange(len(keyframes)), np.diff(keyframes.offsets))[idx]
+    d = world[idx] - keyframes.origins[k_of]
+    d /= np.maximum(np.linalg.norm(d, axis=1), 1e-9)[:, None]
+    sin_inc = np.abs(np.einsum("ij,ij->i", d, n))
+    short = cfg.grazing_margin_m / np.maximum(sin_inc, 1e-3)
+    short = np.where(planar[gm.point_voxel], np.minimum(short, cfg.grazing_max_m), cfg.grazing_margin_m)
+    out[idx] = short
+    return out
 
 
 def _voxels_for(world: np.ndarray, origins: np.ndarray, cfg: OctoMapConfig) -> VoxelLogOdds:
@@ -120,16 +164,7 @@ class OctoMap:
         """(N,) float32 log-odds of the voxels holding world points ``xyz`` (N, 3) (NaN: never observed)."""
         if self.voxels is None:
             raise ValueError("this OctoMap was built with keep_log_odds=False")
-        keys = self.voxels.keys_of(np.asarray(xyz, dtype=np.float64).reshape(-1, 3))
-        bk, cells = self.voxels.brick_arrays()
-        idx = {tuple(k): i for i, k in enumerate(bk.tolist())}
-        out = np.full(len(keys), np.nan, dtype=np.float32)
-        for n, k in enumerate(keys):
-            b = idx.get(tuple(int(v) & ~7 for v in k))
-            o = voxel_offset(int(k[0]), int(k[1]), int(k[2]))
-            if b is not None and cells[b, o, 1] != 0:
-                out[n] = cells[b, o, 0]
-        return out
+        return self.voxels.log_odds(xyz)
 
 
 def _unique_rows(keys: np.ndarray) -> np.ndarray:

@@ -4,7 +4,8 @@
 
 1. ``map.pcd``: every map keyframe's cloud under its final pose, one centroid per
    ``pcd_leaf_m`` voxel (world frame, ground and people included);
-2. GPF on those voxels, piecewise along the keyframe route: ground / non-ground;
+2. GPF on those voxels, piecewise along the keyframe route: ground / non-ground, then the drivable floor
+   (:mod:`legosm.maps.drivable_floor`: the tops of wheel stops and kerbs are not floor);
 3. SOR (k, eps) on the non-ground voxels;
 4. OctoMap: keyframes inserted from their sensor origins (obstacle endpoints, clearing rays);
 5. the 2-D grid: occupied / free leaves in the height band above the local floor.
@@ -25,13 +26,14 @@ from legosm.errors import MapError
 from legosm.io.atomic import atomic_write_bytes
 from legosm.io.mapserver import OccupancyGrid, write_map_server
 from legosm.io.pcd import write_pcd
+from legosm.maps.drivable_floor import drivable_ground
 from legosm.maps.grid import FloorMap, band_boxes, floor_map, project_grid
 from legosm.maps.ground_plane import fit_ground
 from legosm.maps.octomap import POINT_DROP, POINT_GROUND, POINT_OBSTACLE, build_octomap, octree_leaves, serialise_bt
 from legosm.maps.outliers import sor_inliers
 from legosm.maps.pointcloud import MapKeyframes, global_map
 
-__all__ = ["MapProducts", "build_map_products", "write_map_products", "MAP_FILES"]
+__all__ = ["MapProducts", "build_map_products", "write_map_products", "ground_and_sor", "MAP_FILES"]
 
 MAP_FILES = ("map.pcd", "octomap.bt", "grid.yaml", "grid.pgm")
 
@@ -63,6 +65,23 @@ class MapProducts:
                 "timing_s": {k: round(v, 3) for k, v in self.timing_s.items()}}
 
 
+def ground_and_sor(xyz: np.ndarray, origins: np.ndarray, cfg: MapsConfig, sor: bool = True):
+    """(ground, kept) (N,) bool per map voxel ``xyz`` (N, 3): the drivable floor (GPF along the keyframe
+    ``origins``, then :mod:`legosm.maps.drivable_floor`) and the non-ground voxels SOR keeps (all of them when
+    ``sor`` is False)."""
+    gfit = fit_ground(xyz, origins, cfg.ground)
+    ground = gfit.ground
+    if cfg.ground.step_m is not None:
+        ground = drivable_ground(xyz, ground, gfit.height_above(xyz, gfit.piece), cfg.grid.resolution_m,
+                                 cfg.ground.step_m, origins)
+    kept = ~ground
+    if sor and kept.any():
+        idx = np.flatnonzero(kept)
+        kept[idx] = sor_inliers(xyz[idx], cfg.outliers.neighbours, cfg.outliers.std_ratio,
+                                origins=origins if cfg.outliers.range_normalised else None)
+    return ground, kept
+
+
 def build_map_products(keyframes: MapKeyframes, cfg: MapsConfig = MapsConfig(), progress=None) -> MapProducts:
     """The map products of ``keyframes`` (see the module docstring). ``progress(k, K)`` during the OctoMap."""
     if len(keyframes) == 0 or len(keyframes.points) == 0:
@@ -74,16 +93,8 @@ def build_map_products(keyframes: MapKeyframes, cfg: MapsConfig = MapsConfig(), 
     tm["pointcloud"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    gfit = fit_ground(gm.xyz, keyframes.origins, cfg.ground)
-    ground = gfit.ground
-    tm["ground"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    kept = ~ground
-    if cfg.outliers.enabled and kept.any():
-        idx = np.flatnonzero(kept)
-        kept[idx] = sor_inliers(gm.xyz[idx], cfg.outliers.neighbours, cfg.outliers.std_ratio)
-    tm["outliers"] = time.perf_counter() - t0
+    ground, kept = ground_and_sor(gm.xyz, keyframes.origins, cfg, sor=cfg.outliers.enabled)
+    tm["ground+outliers"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     vox_label = np.full(len(gm.xyz), POINT_DROP, dtype=np.int8)

@@ -51,10 +51,11 @@ def voxel_offset(kx, ky, kz):
 
 @numba.njit(cache=True, nogil=True)
 def _insert(pts, origin, stamp, hit, miss, cmin, cmax, res, rfac, kmin, bidx, bkey, cells, nb,
-            start_phase, start_i, outside):
+            start_phase, start_i, outside, short, min_seg):
     """One OctoMap insertion of the float32 rays ``pts`` (N, 3) from ``origin`` (3,): endpoints first (a hit per
     voxel, stamp 4k+2), then every ray's free voxels (a miss per voxel not yet touched in this insertion, stamp
-    4k+1). Returns (phase, index) where it stopped: (2, 0) when done, else the brick pool is full there;
+    4k+1), ray i's walk stopping ``short[i]`` metres before its endpoint and missing only the voxels it runs
+    through for at least ``min_seg`` metres (both 0: OctoMap's walk, exactly). Returns (phase, index) where it stopped: (2, 0) when done, else the brick pool is full there;
     restarting from it is exact (a voxel already updated in this insertion carries its stamp)."""
     s_free, s_occ = np.float32(4 * stamp + 1), np.float32(4 * stamp + 2)
     lim = 2 * TREE_MAX_KEY
@@ -118,12 +119,16 @@ def _insert(pts, origin, stamp, hit, miss, cmin, cmax, res, rfac, kmin, bidx, bk
         s0, s1, s2 = st[0], st[1], st[2]
         t0, t1, t2 = tm[0], tm[1], tm[2]
         d0, d1, d2 = td[0], td[1], td[2]
-        len64 = np.float64(length)
+        len64 = np.float64(length) - np.float64(short[i])
         # the origin voxel, then every voxel up to (not including) the endpoint's
         kx, ky, kz = kox, koy, koz
+        t_in = 0.0
         while True:
+            t_out = min(t0, min(t1, t2))
             bx, by, bz = (kx - k0) >> 3, (ky - k1) >> 3, (kz - k2) >> 3
-            if bx < 0 or by < 0 or bz < 0 or bx >= n0 or by >= n1 or bz >= n2:
+            if min_seg > 0.0 and min(t_out, len64) - t_in < min_seg:
+                pass  # a corner clipped: not crossed
+            elif bx < 0 or by < 0 or bz < 0 or bx >= n0 or by >= n1 or bz >= n2:
                 outside[0] += 1
             else:
                 b = np.int64(bidx[bx, by, bz])
@@ -152,6 +157,7 @@ def _insert(pts, origin, stamp, hit, miss, cmin, cmax, res, rfac, kmin, bidx, bk
             else:
                 kz += s2
                 t2 += d2
+            t_in = t_out
             if kx == kex and ky == key_ and kz == kez:
                 break
             if min(t0, min(t1, t2)) > len64:
@@ -196,6 +202,22 @@ def octomap_keys(xyz: np.ndarray, resolution: float) -> np.ndarray:
     return np.floor((1.0 / float(resolution)) * c).astype(np.int64) + TREE_MAX_KEY
 
 
+@numba.njit(cache=True, nogil=True)
+def _lookup(keys, kmin, bidx, cells, out):  # pragma: no cover - compiled
+    n0, n1, n2 = bidx.shape[0], bidx.shape[1], bidx.shape[2]
+    for i in range(keys.shape[0]):
+        kx, ky, kz = keys[i, 0], keys[i, 1], keys[i, 2]
+        bx, by, bz = (kx - kmin[0]) >> 3, (ky - kmin[1]) >> 3, (kz - kmin[2]) >> 3
+        if bx < 0 or by < 0 or bz < 0 or bx >= n0 or by >= n1 or bz >= n2:
+            continue
+        b = bidx[bx, by, bz]
+        if b < 0:
+            continue
+        o = voxel_offset(kx, ky, kz)
+        if cells[b, o, 1] != 0:
+            out[i] = cells[b, o, 0]
+
+
 class VoxelLogOdds:
     """Sparse voxel log-odds over a fixed key box (OctoMap keys ``lo`` .. ``hi`` inclusive, (3,) int64).
 
@@ -232,9 +254,13 @@ class VoxelLogOdds:
     def _grow(self) -> None:
         self._alloc(2 * len(self.bkey))
 
-    def insert(self, points: np.ndarray, origin: np.ndarray) -> None:
-        """One insertion of the rays ``points`` (N, 3) from ``origin`` (3,), both world metres (made float32)."""
+    def insert(self, points: np.ndarray, origin: np.ndarray, short: np.ndarray | None = None,
+               min_seg: float = 0.0) -> None:
+        """One insertion of the rays ``points`` (N, 3) from ``origin`` (3,), both world metres (made float32).
+        ``short`` (N,): metres before its endpoint at which each ray stops clearing; ``min_seg``: a voxel a ray
+        runs through for less than this (m, a corner clipped) gets no miss (defaults 0: OctoMap's)."""
         pts = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
+        short = np.zeros(len(pts)) if short is None else np.ascontiguousarray(short, dtype=np.float64).reshape(-1)
         o = np.ascontiguousarray(origin, dtype=np.float32).reshape(3)
         self.insertions += 1
         if 4 * self.insertions + 2 >= 2 ** 24:
@@ -243,7 +269,7 @@ class VoxelLogOdds:
         while True:
             phase, i = _insert(pts, o, self.insertions, self.hit, self.miss, self.cmin, self.cmax, self.resolution,
                                self.rfac, self.kmin, self.bidx, self.bkey, self.cells, self.nb,
-                               phase, i, self.outside)
+                               phase, i, self.outside, short, float(min_seg))
             if phase == 2:
                 break
             self._grow()
@@ -267,6 +293,14 @@ class VoxelLogOdds:
     def keys_of(self, xyz: np.ndarray) -> np.ndarray:
         """OctoMap keys (N, 3) int64 of the points ``xyz`` (see :func:`octomap_keys`)."""
         return octomap_keys(xyz, self.resolution)
+
+    def log_odds(self, xyz: np.ndarray) -> np.ndarray:
+        """(N,) float32 log-odds of the voxels holding world points ``xyz`` (N, 3); NaN where never observed."""
+        keys = self.keys_of(np.asarray(xyz, dtype=np.float64).reshape(-1, 3))
+        out = np.full(len(keys), np.nan, dtype=np.float32)
+        if len(keys) and len(self.cells):
+            _lookup(np.ascontiguousarray(keys, dtype=np.int64), self.kmin, self.bidx, self.cells, out)
+        return out
 
     @property
     def bricks(self) -> int:

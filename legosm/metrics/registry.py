@@ -22,6 +22,7 @@ REPORT_SECTIONS = {
     "return": "Return to start (Table 3)",
     "loops": "Loop closure",
     "map": "Map (SE(3)-aligned / as built)",
+    "dynamic": "Dynamic-object filtering (per map point, KTH DynamicMap metrics)",
     "nav": "Navigation on the built grid (A* + pure pursuit, collisions on truth)",
     "storage": "Storage (Table 5) and speed",
 }
@@ -41,6 +42,9 @@ class Metric:
     summary: bool = False  # in the CLI summary table and the regression summary
     timing: bool = False  # measures the machine, not the SLAM: never compared against a baseline
     noise: tuple[float, float] = (0.0, 0.05)  # (absolute, relative) run-to-run noise for baseline comparisons
+
+
+_COUNTS = ("dynamic_ghost_cells", "objects_missing")
 
 
 def _m(name, unit, better, group, doc, **kw) -> Metric:
@@ -110,6 +114,17 @@ _ROWS = [
        noise=(1, 0.0)),
     _m("static_obstacle_recall", "ratio", "higher", "map", "cells of static obstacles the grid finds",
        summary=True, noise=(0.02, 0.0)),
+    _m("objects_missing", "count", "lower", "map",
+       "named static objects the sensor could see in the band with no built-occupied cell on them", noise=(0, 0.0)),
+    # --- dynamic-object filtering (per stored map point; sim.truth.dynamic_scoring)
+    _m("dynamic_sa", "ratio", "higher", "dynamic", "static accuracy: static map points the run's filter keeps",
+       summary=True, noise=(0.005, 0.0)),
+    _m("dynamic_da", "ratio", "higher", "dynamic", "dynamic accuracy: dynamic map points the run's filter removes",
+       summary=True, noise=(0.02, 0.0)),
+    _m("dynamic_aa", "ratio", "higher", "dynamic", "associated accuracy sqrt(SA * DA) of the run's filter",
+       noise=(0.01, 0.0)),
+    _m("dufomap_aa", "ratio", "higher", "dynamic", "associated accuracy of DUFOMap (the peer) on the same map",
+       noise=(0.01, 0.0)),
     # --- navigation
     _m("nav_episodes", "count", "none", "nav", "navigation episodes run", expect=False),
     _m("nav_success_rate", "ratio", "higher", "nav", "goals reached without a truth collision", summary=True,
@@ -119,7 +134,9 @@ _ROWS = [
     _m("nav_timeout_rate", "ratio", "lower", "nav", "episodes out of time"),
     _m("nav_path_ratio_median", "ratio", "lower", "nav", "driven path over the truth optimum, median"),
     # --- storage and speed
-    _m("bytes_pcd", "B", "lower", "storage", "map.pcd size (Table 5)"),
+    _m("bytes_raw_cloud", "B", "lower", "storage",
+       "raw accumulated cloud: binary PCD of every valid return of every scan (Table 5, as the paper measured)"),
+    _m("bytes_pcd", "B", "lower", "storage", "map.pcd size: the voxel map (Table 5)"),
     _m("bytes_octomap", "B", "lower", "storage", "octomap.bt size (Table 5)"),
     _m("bytes_grid", "B", "lower", "storage", "grid.pgm + grid.yaml size (Table 5)", summary=True),
     _m("scans", "count", "none", "storage", "scans processed", expect=False),
@@ -128,10 +145,10 @@ _ROWS = [
        timing=True),
     _m("map_build_s", "s", "lower", "storage", "map products build time", timing=True),
     # --- shown elsewhere in the report
-    *(_m(f"{k}_as_built", "ratio" if k != "dynamic_ghost_cells" else "count",
-         "lower" if k == "dynamic_ghost_cells" else "higher", "map_as_built", f"{k} of the grid as built")
+    *(_m(f"{k}_as_built", "count" if k in _COUNTS else "ratio", "lower" if k in _COUNTS else "higher",
+         "map_as_built", f"{k} of the grid as built")
       for k in ("grid_iou", "grid_precision", "grid_recall", "grid_f1", "dynamic_ghost_cells",
-                "static_obstacle_recall")),
+                "static_obstacle_recall", "objects_missing")),
     _m("dimension_error_max_m", "m", "lower", "dimensions",
        "largest Table 4 length/width error; null unless every length and width was measured", summary=True),
     _m("dimensions_unmeasured", "count", "lower", "dimensions",
@@ -143,6 +160,7 @@ _ROWS = [
     _m("sim_seconds", "s", "none", "run", "simulated seconds", expect=False),
     _m("wall_s", "s", "none", "run", "bench run wall time", expect=False, timing=True),
     _m("map_score_s", "s", "none", "run", "map scoring wall time", expect=False, timing=True),
+    _m("dynamic_score_s", "s", "none", "run", "dynamic-filter evaluation wall time", expect=False, timing=True),
 ]
 
 #: name -> Metric, in report order.

@@ -18,7 +18,7 @@ unaligned ATE, RPE over 1 scan, lengths, end drift, return-to-start components, 
 from the run's map keyframes after the trajectory's SE(3) alignment (the transform comes from the
 trajectory, never the map: ``grid_iou grid_precision grid_recall grid_f1 dynamic_ghost_cells
 static_obstacle_recall`` and ``dimensions``), the same for the map as built (``*_as_built``), and
-``bytes_pcd bytes_octomap bytes_grid``; ``nav_*`` (:func:`nav_metrics`: the A* + pure-pursuit navigator on
+``bytes_raw_cloud bytes_pcd bytes_octomap bytes_grid`` (Table 5); ``nav_*`` (:func:`nav_metrics`: the A* + pure-pursuit navigator on
 the built grid as written, 50 episodes, collisions judged on the truth grid). A product the run did not make (maps disabled, no revisit to
 recall) is ``null``, never invented; a threshold on a ``null`` metric fails.
 
@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from legosm.errors import LegosmError
+from legosm.io.pcd import pcd_bytes
 from legosm.metrics.registry import REPORT_SECTIONS, section_keys
 from sim.bench.peers import run_peer
 from sim.bench.recording import write_recording
@@ -44,6 +45,7 @@ from sim.bench.report import plot_errors, plot_grid, plot_trajectory
 from sim.bench.scenario import load_scenario
 from sim.bench.simulate import simulate
 from sim.nav.evaluate import evaluate_baseline
+from sim.truth.dynamic_scoring import plot_dynamic_filters, score_dynamic_filters
 from sim.truth.loops import true_loop_pairs
 from sim.truth.map_scoring import aligned_products, map_truth, score_maps, storage_bytes
 
@@ -186,7 +188,9 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
 
     m = {k: None for k in _MAP_KEYS}
     m.update({f"{k}_as_built": None for k in _MAP_KEYS})
+    m.update({k: None for k in section_keys("dynamic")})
     m.update(storage_bytes(out))
+    m["bytes_raw_cloud"] = pcd_bytes(slam_result.counters.get("points_in", 0))
     m["dimensions"] = {}
     m["dimension_error_max_m"] = None
     m["dimensions_unmeasured"] = None
@@ -195,7 +199,8 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
         return m
     cfg = slam_result.config.maps
     if truth is None:
-        truth = map_truth(seq, cfg.grid.band_m, cfg.grid.resolution_m, products.keyframes, cfg.max_range_m)
+        truth = map_truth(seq, cfg.grid.band_m, cfg.grid.resolution_m, products.keyframes, cfg.max_range_m,
+                          slam_result.config.projection.min_range_m)
     art["truth"] = truth
     t0 = time.perf_counter()
     aligned = aligned_products(products.keyframes, slam_result.trajectory, seq.ground_truth, cfg)
@@ -204,6 +209,7 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
     m.update({k: s[k] for k in _MAP_KEYS})
     m.update({f"{k}_as_built": built[k] for k in _MAP_KEYS})
     m["dimensions"] = s["dimensions"]
+    m["objects_missing_names"] = s["objects_missing_names"]
     # A side the map never showed is no small error: the maximum is null unless every dimension was measured.
     vals = [d.get(k) for d in s["dimensions"].values() for k in ("length_error_m", "width_error_m")]
     errs = [abs(float(v)) for v in vals if v is not None and math.isfinite(float(v))]
@@ -213,6 +219,30 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
     m["map_score_s"] = time.perf_counter() - t0
     art["aligned_grid"] = aligned.grid
     art["map_xyz"] = products.map_xyz
+    m.update(_dynamic_metrics(seq, aligned.keyframes, slam_result.config, truth, art))
+    return m
+
+
+def _run_filter(cfg) -> str:
+    """The :data:`legosm.maps.dynamic_filter.FILTERS` name of a run's own map config."""
+    sor, clearing = cfg.maps.outliers.enabled, cfg.maps.octomap.clearing
+    return {(True, True): "sor+clearing", (False, True): "clearing", (True, False): "sor"}.get((sor, clearing), "none")
+
+
+def _dynamic_metrics(seq, keyframes, cfg, truth, art: dict) -> dict:
+    """``dynamic_sa/da/aa`` of the run's own filter, ``dufomap_aa`` and the ``dynamic_filtering`` table (every
+    filter side by side, :mod:`sim.truth.dynamic_scoring`), on the SE(3)-aligned map; nulls when the scene has
+    no dynamic object."""
+    m = {k: None for k in section_keys("dynamic")}
+    if not any(o["class"] == "dynamic" for o in (seq.objects or {}).values()):
+        return m
+    t0 = time.perf_counter()
+    rows, dyn_art = score_dynamic_filters(seq, keyframes, cfg.maps, truth, reference=cfg.deskew.reference)
+    own = rows[_run_filter(cfg)]
+    m.update({"dynamic_sa": own["SA"], "dynamic_da": own["DA"], "dynamic_aa": own["AA"],
+              "dufomap_aa": rows["dufomap"]["AA"], "dynamic_filtering": rows,
+              "dynamic_filter": _run_filter(cfg), "dynamic_score_s": time.perf_counter() - t0})
+    art["dynamic"] = (keyframes, dyn_art)
     return m
 
 
@@ -319,7 +349,8 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
             if res.maps is not None:
 
                 mc = cfg.maps
-                truth = map_truth(seq, mc.grid.band_m, mc.grid.resolution_m, res.maps.keyframes, mc.max_range_m)
+                truth = map_truth(seq, mc.grid.band_m, mc.grid.resolution_m, res.maps.keyframes, mc.max_range_m,
+                                  cfg.projection.min_range_m)
                 write_map_server(truth.grid, tmp / "truth_grid.yaml")
         with phase("metrics"):
             metrics, art = run_metrics(seq, res, tmp, summary, truth)
@@ -370,6 +401,9 @@ def _figures(out: Path, gt, res, art: dict) -> list[str]:
     if truth is not None:
         plot_grid(out / "grid.png", art["aligned_grid"], truth.grid, visible=truth.visible, dynamic=truth.dynamic)
         names.append("grid.png")
+    if "dynamic" in art:
+        plot_dynamic_filters(*art["dynamic"], out / "dynamic.png")
+        names.append("dynamic.png")
     return names
 
 
@@ -405,6 +439,19 @@ def report_md(sc, metrics: dict, checks: list[Check], figures: list[str]) -> str
                 v += f" / {fmt_value(metrics.get(k + '_as_built'))}"
             cells = [f"`{k}`", v, *(fmt_value(p.get(k)) for p in peers.values())]
             lines.append("| " + " | ".join(cells) + " |")
+    rows = metrics.get("dynamic_filtering") or {}
+    if rows:
+        lines += ["", "## Dynamic-object filters side by side (per map point; grid scores on each filter's grid)", "",
+                  f"{rows[next(iter(rows))]['static_points']} static and "
+                  f"{rows[next(iter(rows))]['dynamic_points']} dynamic map points; this run's filter: "
+                  f"`{metrics.get('dynamic_filter')}`.", "",
+                  "| filter | SA | DA | AA | ghost cells | static obstacle recall |", "|---|---|---|---|---|---|"]
+        for name, r in rows.items():
+            lines.append(f"| {name} | {fmt_value(r['SA'])} | {fmt_value(r['DA'])} | {fmt_value(r['AA'])} | "
+                         f"{fmt_value(r['ghost_cells'])} | {fmt_value(r['static_obstacle_recall'])} |")
+    missing = metrics.get("objects_missing_names") or []
+    if missing:
+        lines += ["", f"Objects the sensor could see but the grid lacks: {', '.join(missing)}."]
     dims = metrics.get("dimensions") or {}
     if dims:
         lines += ["", "## Dimensions (Table 4, m)", "", "| object | true L | est L | err L | true W | est W | err W |",
@@ -416,7 +463,9 @@ def report_md(sc, metrics: dict, checks: list[Check], figures: list[str]) -> str
     lines += ["", "## Figures", ""]
     captions = {"trajectory.png": "Top view: truth, estimate, odometry, accepted loops (green true, red false).",
                 "errors.png": "Translation error along the path after SE(3) alignment, and unaligned.",
-                "grid.png": "Built grid (SE(3)-aligned) over truth: agreement, misses, ghosts, dynamic ghosts."}
+                "grid.png": "Built grid (SE(3)-aligned) over truth: agreement, misses, ghosts, dynamic ghosts.",
+                "dynamic.png": "Map points per filter: static kept (grey) / removed (orange), dynamic kept (red) / "
+                               "removed (green)."}
     for f in figures:
         lines += [f"![{f}]({f})", "", captions.get(f, ""), ""]
     ph = metrics.get("phase_s") or {}

@@ -148,13 +148,18 @@ SpeedRange = Union[Float, tuple[Float, Float]]
 
 
 class PedestrianGroup(_Strict):
-    """``count`` people walking ``path``; a [lo, hi] speed is drawn per person from the seed."""
+    """``count`` people (or vehicles, ``kind``) moving along ``path``; a [lo, hi] speed is drawn per person from
+    the seed. ``wait_s``: seconds each stands still at its start first (a semi-static object); ``mode: once``
+    travels the path once, then leaves the scene, the group's members setting off ``spacing_s`` apart."""
 
     path: tuple[XY, ...] = Field(min_length=2)
     speed_mps: SpeedRange = (0.8, 1.6)
     count: Int = Field(1, ge=1)
-    mode: Literal["loop", "back_and_forth"] = "back_and_forth"
+    mode: Literal["loop", "back_and_forth", "once"] = "back_and_forth"
     height_m: Float = Field(1.75, ge=1.0, le=2.2)
+    kind: Literal["person", "vehicle"] = "person"
+    wait_s: Float = Field(0.0, ge=0.0)
+    spacing_s: Float = Field(0.0, ge=0.0)
 
     @field_validator("speed_mps", mode="before")
     @classmethod

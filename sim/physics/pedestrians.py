@@ -1,7 +1,10 @@
-"""Moving people for the bench: torso, head and two swinging legs, walking along polylines.
+"""Moving people (and vehicles) for the bench: torso, head and two swinging legs, walking along polylines.
 
 Each person is three mocap bodies (body = torso + head, left leg, right leg) whose poses are
-set from an analytic gait every physics step, so their motion is exact and seeded. Their
+set from an analytic gait every physics step, so their motion is exact and seeded. A vehicle
+(``kind="vehicle"``) is one mocap box (``VEHICLE_SIZE_M``) driving its path, heading along it.
+A mover may stand still at its start for ``wait_s`` seconds first (a semi-static object); in
+``mode="once"`` it travels its path once and then leaves the scene (out of every sensor's reach). Their
 geoms are in geom group 4 (the LiDAR's dynamic group) and do not collide with anything
 (a pedestrian never pushes the robot; the bench scores maps, not crashes). Heights follow the
 floor under the path (sampled once with downward rays). World frame, metres, seconds.
@@ -19,24 +22,36 @@ from legosm.errors import ConfigError
 from sim.physics.groups import DYNAMIC_GROUP
 from sim.physics.world import ground_height
 
-__all__ = ["PedestrianSpec", "Pedestrians", "expand_pedestrians"]
+__all__ = ["PedestrianSpec", "Pedestrians", "expand_pedestrians", "VEHICLE_SIZE_M", "MODES", "KINDS"]
+
+MODES = ("loop", "back_and_forth", "once")
+KINDS = ("person", "vehicle")
+#: length, width, height (m) of a vehicle: a mine shuttle car / utility vehicle
+VEHICLE_SIZE_M = (2.8, 1.2, 1.4)
 
 
 @dataclass(frozen=True)
 class PedestrianSpec:
-    """One walking person: path (N, 2) world xy, speed m/s, mode, height m, start offset along the path m."""
+    """One walking person (or vehicle): path (N, 2) world xy, speed m/s, mode, height m, start offset along the
+    path m, seconds standing still at the start before moving, kind."""
 
     path: tuple[tuple[float, float], ...]
     speed_mps: float
-    mode: str = "back_and_forth"  # or "loop"
+    mode: str = "back_and_forth"  # or "loop", "once"
     height_m: float = 1.75
     offset_m: float = 0.0
+    wait_s: float = 0.0
+    kind: str = "person"
 
     def __post_init__(self):
         if len(self.path) < 2:
             raise ConfigError("pedestrian path needs at least 2 points")
-        if self.mode not in ("loop", "back_and_forth"):
-            raise ConfigError(f"pedestrian mode {self.mode!r}; valid: loop, back_and_forth")
+        if self.mode not in MODES:
+            raise ConfigError(f"pedestrian mode {self.mode!r}; valid: {', '.join(MODES)}")
+        if self.kind not in KINDS:
+            raise ConfigError(f"pedestrian kind {self.kind!r}; valid: {', '.join(KINDS)}")
+        if self.wait_s < 0:
+            raise ConfigError(f"pedestrian wait_s must be >= 0 (got {self.wait_s})")
         if self.speed_mps <= 0:
             raise ConfigError(f"pedestrian speed must be > 0 (got {self.speed_mps})")
 
@@ -44,8 +59,8 @@ class PedestrianSpec:
 def expand_pedestrians(groups, rng: np.random.Generator) -> list[PedestrianSpec]:
     """Expand scenario pedestrian groups (path, speed or [lo, hi], count, mode, height) into people.
 
-    People of a group are spread evenly along the path's travel cycle; speeds drawn from
-    ``rng`` when given as a range.
+    People of a group are spread evenly along the path's travel cycle (``once``: they set off
+    ``spacing_s`` apart instead); speeds drawn from ``rng`` when given as a range.
     """
     people = []
     for grp in groups:
@@ -59,7 +74,8 @@ def expand_pedestrians(groups, rng: np.random.Generator) -> list[PedestrianSpec]
             lo, hi = grp.speed_range_mps
             speed = float(rng.uniform(lo, hi)) if hi > lo else float(lo)
             people.append(PedestrianSpec(path=path, speed_mps=speed, mode=grp.mode, height_m=grp.height_m,
-                                         offset_m=cycle * i / grp.count))
+                                         offset_m=cycle * i / grp.count if grp.mode != "once" else 0.0,
+                                         wait_s=float(grp.wait_s) + i * float(grp.spacing_s), kind=grp.kind))
     return people
 
 
@@ -108,6 +124,12 @@ class Pedestrians:
             name = f"{prefix}{i}"
             common = dict(group=DYNAMIC_GROUP, contype=0, conaffinity=0, rgba=[0.8, 0.5, 0.3, 1.0])
             body = spec.worldbody.add_body(name=f"{name}/body", mocap=True, pos=[0, 0, -50.0 - i])
+            if p.kind == "vehicle":
+                ln, wd, ht = VEHICLE_SIZE_M
+                body.add_geom(name=f"{name}/hull", type=mujoco.mjtGeom.mjGEOM_BOX, size=[ln / 2, wd / 2, ht / 2 - 0.1],
+                              pos=[0, 0, ht / 2 + 0.1], **common)
+                names.append(name)
+                continue
             tz = dm["leg"] + dm["torso"][2]
             body.add_geom(name=f"{name}/torso", type=mujoco.mjtGeom.mjGEOM_ELLIPSOID, size=list(dm["torso"]),
                           pos=[0, 0, tz], **common)
@@ -127,7 +149,7 @@ class Pedestrians:
         self._mocap = []
         for i, _ in enumerate(self.people):
             ids = []
-            for part in ("body", "leg_l", "leg_r"):
+            for part in ("body", "leg_l", "leg_r") if self.people[i].kind == "person" else ("body",):
                 b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{prefix}{i}/{part}")
                 ids.append(int(model.body_mocapid[b]))
             self._mocap.append(ids)
@@ -147,9 +169,12 @@ class Pedestrians:
         return 0.0, float(s[1] - s[0]), z.tolist()
 
     def arc_position(self, i: int, t: float) -> tuple[float, int]:
-        """Arc length along the polyline at time t and walking direction (+1 / -1)."""
+        """Arc length along the polyline at time t and walking direction (+1 / -1); direction 0: gone (``once``,
+        past the end of its path)."""
         p, line = self.people[i], self._lines[i]
-        d = p.offset_m + p.speed_mps * t
+        d = p.offset_m + p.speed_mps * max(0.0, t - p.wait_s)
+        if p.mode == "once":
+            return (min(d, line.length), 1 if d <= line.length else 0)
         if p.mode == "loop":
             return d % line.length, 1
         cyc = d % (2.0 * line.length)
@@ -161,13 +186,21 @@ class Pedestrians:
         for i, p in enumerate(self.people):
             s, direction = self.arc_position(i, t)
             (x, y), heading = self._lines[i].at(s)
-            yaw = math.atan2(direction * heading[1], direction * heading[0])
+            yaw = math.atan2((direction or 1) * heading[1], (direction or 1) * heading[0])
             fs0, fds, fz = self._floor[i]
             k = min(max(int((s - fs0) / fds), 0), len(fz) - 2)
             u = (s - fs0) / fds - k
             z0 = fz[k] + u * (fz[k + 1] - fz[k])
+            if direction == 0:  # left the scene: parked far below the world
+                x, y, z0 = 0.0, 0.0, -50.0 - i
+            if p.kind == "vehicle":
+                body = self._mocap[i][0]
+                pos[body] = (x, y, z0)
+                quat[body] = _quat_yaw_pitch(yaw, 0.0)
+                continue
             dm = self._dims[i]
-            swing = _SWING_RAD * math.sin(math.pi * (p.offset_m + p.speed_mps * t) / self._stride[i])
+            walked = p.offset_m + p.speed_mps * max(0.0, t - p.wait_s)
+            swing = _SWING_RAD * math.sin(math.pi * walked / self._stride[i]) if t >= p.wait_s else 0.0
             body, leg_l, leg_r = self._mocap[i]
             pos[body] = (x, y, z0)
             quat[body] = _quat_yaw_pitch(yaw, 0.0)

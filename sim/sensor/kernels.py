@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-SPHERE, CAPSULE, ELLIPSOID = 2, 3, 4  # mujoco.mjtGeom values
+SPHERE, CAPSULE, ELLIPSOID, BOX = 2, 3, 4, 6  # mujoco.mjtGeom values
 
 
 @njit(cache=True, nogil=True)
@@ -101,7 +101,7 @@ def _first_root(a, b, c):
 
 @njit(cache=True, nogil=True)
 def primitive_distance(o, d, gtype, size):
-    """Distance along unit ray (o, d), both in the geom frame, to a sphere / ellipsoid / capsule."""
+    """Distance along unit ray (o, d), both in the geom frame, to a sphere / ellipsoid / capsule / box."""
     if gtype == SPHERE:
         r = size[0]
         return _first_root(d[0] * d[0] + d[1] * d[1] + d[2] * d[2], o[0] * d[0] + o[1] * d[1] + o[2] * d[2],
@@ -126,13 +126,36 @@ def primitive_distance(o, d, gtype, size):
             if ts < t:
                 t = ts
         return t
+    if gtype == BOX:  # slab test; half sizes size[0..2]
+        t0, t1 = -np.inf, np.inf
+        for i in range(3):
+            if abs(d[i]) < 1e-12:
+                if abs(o[i]) > size[i]:
+                    return np.inf
+                continue
+            a, b = (-size[i] - o[i]) / d[i], (size[i] - o[i]) / d[i]
+            if a > b:
+                a, b = b, a
+            t0, t1 = max(t0, a), min(t1, b)
+        if t0 > t1 or t1 < 0.0:
+            return np.inf
+        return t0 if t0 >= 0.0 else np.inf  # rays start outside
     return np.inf
 
 
 @njit(cache=True, nogil=True)
 def primitive_normal(p, gtype, size):
-    """Unit outward normal (geom frame) at surface point p of a sphere / ellipsoid / capsule."""
+    """Unit outward normal (geom frame) at surface point p of a sphere / ellipsoid / capsule / box."""
     n = p.copy()
+    if gtype == BOX:  # the face whose slab p is deepest in
+        k, best = 0, -np.inf
+        for i in range(3):
+            v = abs(p[i]) / size[i]
+            if v > best:
+                k, best = i, v
+        n[:] = 0.0
+        n[k] = 1.0 if p[k] >= 0 else -1.0
+        return n
     if gtype == ELLIPSOID:
         for i in range(3):
             n[i] = p[i] / (size[i] * size[i])

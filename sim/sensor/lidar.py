@@ -224,8 +224,8 @@ class _EmbreeStatic:
 _SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
 _ELLIPSOID = int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)
 _CAPSULE = int(mujoco.mjtGeom.mjGEOM_CAPSULE)
-DYNAMIC_GEOM_TYPES = (_SPHERE, _ELLIPSOID, _CAPSULE)
-assert (_k.SPHERE, _k.ELLIPSOID, _k.CAPSULE) == DYNAMIC_GEOM_TYPES
+DYNAMIC_GEOM_TYPES = (_SPHERE, _ELLIPSOID, _CAPSULE, int(mujoco.mjtGeom.mjGEOM_BOX))
+assert (_k.SPHERE, _k.ELLIPSOID, _k.CAPSULE, _k.BOX) == DYNAMIC_GEOM_TYPES
 
 
 def _angle_dist(a, b):
@@ -234,7 +234,7 @@ def _angle_dist(a, b):
 
 
 def ray_primitive_distance(origins, dirs, types, sizes, centers, mats) -> np.ndarray:
-    """Distance along each unit ray to its paired MuJoCo primitive (sphere, ellipsoid, capsule); inf on a miss.
+    """Distance along each unit ray to its paired MuJoCo primitive (sphere, ellipsoid, capsule, box); inf on a miss.
 
     All arrays are per ray-geom pair: origins/dirs (N, 3) world, types (N,), sizes (N, 3)
     as MuJoCo's geom_size, centers (N, 3), mats (N, 3, 3) geom-to-world rotations.
@@ -314,7 +314,7 @@ class Lidar:
         bad = [g for g in self.dyn_geoms if int(model.geom_type[g]) not in DYNAMIC_GEOM_TYPES]
         if bad:
             raise WorldError(f"dynamic geom {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, bad[0])!r}: only "
-                             "spheres, ellipsoids and capsules can move (group 4)")
+                             "spheres, ellipsoids, capsules and boxes can move (group 4)")
         self._dyn_type = model.geom_type[self.dyn_geoms].copy()
         self._dyn_size = model.geom_size[self.dyn_geoms].copy()
         self._dyn_rbound = model.geom_rbound[self.dyn_geoms].copy()

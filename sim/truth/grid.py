@@ -98,12 +98,13 @@ def _geometry(world: AssembledWorld) -> _Geometry:
 
 def truth_grid(world: AssembledWorld, resolution_m: float = DEFAULT_RESOLUTION_M,
                band_m: tuple[float, float] = DEFAULT_BAND_M, reachable_from=None,
-               margin_m: float = 1.0) -> OccupancyGrid:
+               margin_m: float = 1.0, with_floor: bool = False):
     """The truth occupancy grid of ``world``'s static geometry (see the module docstring).
 
     ``reachable_from``: world (x, y) the free space must connect to (default: the world's
     robot start; ``False`` keeps every unoccupied floor cell free). The grid covers the
     non-ground geometry's footprint plus ``margin_m``, origin snapped to the resolution.
+    ``with_floor``: return ``(grid, floor)`` with the local floor height (H, W) of every cell (m).
     """
     lo_band, hi_band = float(band_m[0]), float(band_m[1])
     if not (0 <= lo_band < hi_band):
@@ -149,7 +150,8 @@ def truth_grid(world: AssembledWorld, resolution_m: float = DEFAULT_RESOLUTION_M
     data = np.full((h, w), UNKNOWN, dtype=np.int8)
     data[free] = FREE
     data[occ] = OCCUPIED
-    return OccupancyGrid(data=data, resolution=res, origin_xy=origin)
+    grid = OccupancyGrid(data=data, resolution=res, origin_xy=origin)
+    return (grid, floor_any) if with_floor else grid
 
 
 def _fill_nearest(a: np.ndarray) -> np.ndarray:

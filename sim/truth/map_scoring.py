@@ -9,14 +9,15 @@ Truth comes from the world geometry and the sequence's labels, never from the ma
   obstacles (``info["obstacles"]``; all static objects when the world names none);
 * ``dimension_targets``: Table 4 rectangles: the narrow corridor's free space (a cavity) and
   each named obstacle (solid), with their true sizes;
-* ``visible_cells``: truth-occupied cells in 2-D line of sight (through truth-free cells, within
-  the map range) of the true sensor position of some map keyframe: the obstacle surfaces the
-  sensor could see. Recall counts only these (a face against a wall, or behind an obstacle, was
-  never seen and is neither a hit nor a miss).
+* ``visible``: truth-occupied cells some beam of the real sensor geometry could reach in the band from
+  the true poses of the map keyframes (:func:`sim.truth.visibility.observable_cells`: rings, vertical
+  field of view, min/max range, 3-D occlusion). Recall counts only these (a face against a wall, a wall
+  behind a parked car, was never seen and is neither a hit nor a miss). :func:`visible_cells`, the
+  older 2-D line-of-sight model, is kept for the navigation scoring.
 
 :func:`score_maps` returns the flat ``metrics.json`` keys of ARCHITECTURE §6 plus a
-``dimensions`` dict; :func:`score_map_variants` rebuilds the products with SOR and free-space
-clearing switched on and off to show what each removes.
+``dimensions`` dict; :func:`score_map_variants` scores the grid of every dynamic filter of
+:mod:`legosm.maps.dynamic_filter` (none, SOR, clearing, both, DUFOMap) to show what each removes.
 """
 from __future__ import annotations
 
@@ -27,24 +28,27 @@ import numpy as np
 from numba import njit
 
 from legosm.io.mapserver import OCCUPIED, OccupancyGrid
+from legosm.maps.dynamic_filter import FILTERS
 from legosm.metrics.registry import section_keys
 from sim.physics.world import compile_static, load_world
 from sim.truth.grid import object_boxes, truth_grid
+from sim.truth.visibility import column_poses, observable_cells
 
-__all__ = ["MapTruth", "map_truth", "pedestrian_cells", "obstacle_cells", "dimension_targets", "visible_cells",
+__all__ = ["MapTruth", "map_truth", "object_cells", "missing_objects", "pedestrian_cells", "obstacle_cells", "dimension_targets", "visible_cells",
            "score_maps", "score_map_variants", "score_run", "aligned_keyframes", "aligned_products", "storage_bytes",
            "VARIANTS"]
 
-VARIANTS = {"sor+clearing": (True, True), "clearing only": (False, True), "sor only": (True, False),
-            "neither": (False, False)}
+VARIANTS = FILTERS
 
 
 class MapTruth:
     """The truth a built map is scored against: grid, pedestrian mask, obstacle mask, dimension targets."""
 
     def __init__(self, grid: OccupancyGrid, dynamic: np.ndarray, obstacle: np.ndarray, targets: list[dict],
-                 visible: np.ndarray | None = None):
+                 visible: np.ndarray | None = None, objects: dict | None = None):
         self.grid, self.dynamic, self.obstacle, self.targets, self.visible = grid, dynamic, obstacle, targets, visible
+        self.objects = objects or {}
+        """Per named static object: the flat indices of its visible cells (footprint within half a cell)."""
 
 
 @njit(cache=True, nogil=True)
@@ -147,9 +151,11 @@ def dimension_targets(desc, boxes: dict) -> list[dict]:
     return out
 
 
-def map_truth(sequence, band_m, resolution_m: float, keyframes=None, max_range_m: float = 25.0) -> MapTruth:
+def map_truth(sequence, band_m, resolution_m: float, keyframes=None, max_range_m: float = 25.0,
+              min_range_m: float | None = None) -> MapTruth:
     """Truth for a simulated ``sequence`` (a SequenceReader whose source names the world and seed); with the run's
-    ``keyframes`` (MapKeyframes) also the cells visible from their true sensor positions."""
+    ``keyframes`` (MapKeyframes) also the cells visible from their true sensor poses, at ranges the map keeps
+    (``min_range_m``: the run's ``projection.min_range_m``, by default legosm's)."""
     from legosm.errors import WorldError
 
     src = sequence.source or {}
@@ -157,17 +163,43 @@ def map_truth(sequence, band_m, resolution_m: float, keyframes=None, max_range_m
         raise WorldError(f"{sequence.path}: sequence.yaml source has no world: cannot score its map against truth")
     desc = load_world(src["world"], seed=int(src.get("seed", 0)))
     world = compile_static(desc)
-    grid = truth_grid(world, resolution_m, tuple(band_m))
+    grid, floor = truth_grid(world, resolution_m, tuple(band_m), with_floor=True)
     boxes = object_boxes(world)
     visible = None
     if keyframes is not None and sequence.ground_truth is not None:
-        from legosm.types import interpolate_poses
+        poses = column_poses(sequence.ground_truth, keyframes.stamp, sequence.sensor)
+        if min_range_m is None:
+            from legosm.config import ProjectionConfig
 
-        gt = sequence.ground_truth
-        xy = interpolate_poses(gt.stamps, gt.poses, keyframes.stamp)[:, :2, 3]
-        visible = visible_cells(grid, xy, max_range_m)
+            min_range_m = ProjectionConfig().min_range_m
+        visible = observable_cells(world, grid, floor, sequence.sensor, poses, band_m, max_range_m, min_range_m)
+        visible &= grid.data == OCCUPIED
     return MapTruth(grid, pedestrian_cells(sequence, grid), obstacle_cells(grid, boxes, _obstacle_names(desc, boxes)),
-                    dimension_targets(desc, boxes), visible)
+                    dimension_targets(desc, boxes), visible, object_cells(grid, boxes, visible))
+
+
+def object_cells(grid: OccupancyGrid, boxes: dict, visible: np.ndarray | None) -> dict[str, np.ndarray]:
+    """Per static object of ``boxes`` with visible cells: the flat indices of those within half a cell of its
+    footprint rectangle (every wheel stop, column, car, conveyor stand the sensor could see in the band)."""
+    if visible is None:
+        return {}
+    out = {}
+    for name, b in boxes.items():
+        if b["class"] != "static":
+            continue
+        m = _in_rect(grid, b["center"], b["yaw_rad"], *b["footprint_m"], pad=0.5 * grid.resolution) & visible
+        if m.any():
+            out[name] = np.flatnonzero(m)
+    return out
+
+
+def missing_objects(built: OccupancyGrid, truth: MapTruth, tol_cells: int = 1) -> list[str]:
+    """Names of the objects of ``truth.objects`` with no built-occupied cell within ``tol_cells`` of their visible
+    cells."""
+    from legosm.metrics.maps import grid_cells
+
+    near = grid_cells(built, truth.grid, tol_cells).near_built.ravel()
+    return sorted(n for n, idx in truth.objects.items() if not near[idx].any())
 
 
 def score_maps(products, truth: MapTruth, band_m) -> dict:
@@ -178,6 +210,9 @@ def score_maps(products, truth: MapTruth, band_m) -> dict:
     out["dynamic_ghost_cells"] = dynamic_ghost_cells(products.grid, truth.grid, truth.dynamic)
     out["static_obstacle_recall"] = static_obstacle_recall(products.grid, truth.grid, truth.obstacle,
                                                            visible=truth.visible)
+    missing = missing_objects(products.grid, truth)
+    out["objects_missing"] = len(missing) if truth.objects else None
+    out["objects_missing_names"] = missing
     pts = products.obstacle_xyz
     hgt = products.floor.height_above(pts)
     band = (hgt >= band_m[0]) & (hgt <= band_m[1])
@@ -234,17 +269,19 @@ def score_run(sequence, keyframes, trajectory, maps_cfg, *, align: str = "se3", 
 
 
 def score_map_variants(keyframes, maps_cfg, truth: MapTruth, variants=None) -> dict:
-    """Rebuild and score the products per variant name of :data:`VARIANTS` (SOR, clearing on/off)."""
-    from legosm.maps import build_map_products
+    """The grid scores (``grid_*``, ghost cells, static-obstacle recall) of each dynamic filter's map
+    (:mod:`legosm.maps.dynamic_filter`; names of :data:`VARIANTS`)."""
+    from legosm.maps.dynamic_filter import filter_maps
+    from legosm.metrics.maps import dynamic_ghost_cells, score_grid, static_obstacle_recall
 
     rows = {}
-    for name in variants or VARIANTS:
-        sor, clearing = VARIANTS[name]
-        cfg = maps_cfg.model_copy(update={"outliers": maps_cfg.outliers.model_copy(update={"enabled": sor}),
-                                          "octomap": maps_cfg.octomap.model_copy(update={"clearing": clearing})})
-        prod = build_map_products(keyframes, cfg)
-        s = score_maps(prod, truth, cfg.grid.band_m)
-        rows[name] = {k: s[k] for k in section_keys("map")}
+    for name, fm in filter_maps(keyframes, maps_cfg, variants or VARIANTS).items():
+        r = score_grid(fm.grid, truth.grid, visible=truth.visible)
+        r["dynamic_ghost_cells"] = dynamic_ghost_cells(fm.grid, truth.grid, truth.dynamic)
+        r["static_obstacle_recall"] = static_obstacle_recall(fm.grid, truth.grid, truth.obstacle,
+                                                             visible=truth.visible)
+        r["objects_missing"] = len(missing_objects(fm.grid, truth)) if truth.objects else None
+        rows[name] = {k: r[k] for k in section_keys("map")}
     return rows
 
 

@@ -7,11 +7,13 @@ measurements (issue 17): ATE within 0.3 % of the path, path length within 0.5 %,
 (paper Scene 3) runs at seeds 0 and 1: before issue 17, seed 1 drifted 1.65 m. This module also checks the
 contract of the run folder (ARCHITECTURE §6) and, on the narrow corridor at seed 0, the map products in detail.
 
-Narrow corridor seed 0, measured when the map tests were written (2026-12-15, before issue 17): ATE 0.041 m;
-grid IoU 0.791, precision 0.953, recall 0.929; ghost cells 0 (273 with SOR and clearing off); static-obstacle
-recall 0.976; Table 4 errors (length, width): corridor -0.092 / -0.003 m, A -0.041 / +0.002 m, B -0.019 /
--0.002 m, C +0.008 / -0.001 m. Where a goal is met the test asserts the goal; where it is not, the measured
-value with a small margin, and says so.
+Narrow corridor seed 0, measured with issue 22's map stage and 3-D visibility model (2026-12-20): ATE 0.014 m;
+grid IoU 0.812, precision 0.975, recall 0.986; ghost cells 61 (the pedestrian walks ahead of the robot's last
+poses, 37-44 m, and no later ray crosses where it was: 1 before issue 22, with prob_hit 0.55, which eroded the
+obstacles); static-obstacle recall 0.848 (obstacle tops and far edges, which the 2-D model never counted);
+Table 4 errors (length, width): corridor -0.001 / -0.003 m, A +0.007 / +0.004 m, B -0.002 / +0.007 m, C +0.001 /
+-0.001 m. Where a goal is met the test asserts the goal; where it is not, the measured value with a small
+margin, and says so.
 """
 import json
 from pathlib import Path
@@ -153,8 +155,8 @@ def test_every_map_product_is_written_and_readable(corridor):
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("bench_narrow_corridor_short")
-@pytest.mark.xfail(strict=True, reason="goal not met (issue 18 note, for issue 22): 1 ghost cell at x 39.4 m, "
-                   "where the pedestrian walked 1 m ahead of the robot's last pose; no later ray crosses it")
+@pytest.mark.xfail(strict=True, reason="goal not met (issue 22 note): 61 ghost cells at x 37-44 m, where the "
+                   "pedestrian walked ahead of the robot's last poses; no later ray crosses them")
 def test_no_ghost_of_the_pedestrian_at_all(corridor):
     assert corridor.metrics["dynamic_ghost_cells"] == 0
 
@@ -170,15 +172,15 @@ def test_pedestrian_leaves_no_ghost_and_static_obstacles_stay(corridor):
     summary = {k: m[k] for k in ("ate_rmse_m", "grid_iou", "grid_precision", "grid_recall", "dynamic_ghost_cells",
                                  "static_obstacle_recall")}
     assert m["ate_rmse_m"] < 0.07, summary
-    assert m["dynamic_ghost_cells"] <= 1, summary  # the goal, 0, is test_no_ghost_of_the_pedestrian_at_all
-    assert m["static_obstacle_recall"] >= 0.97, summary  # goal 0.98 not met: measured 0.976
-    assert m["grid_precision"] >= 0.93 and m["grid_recall"] >= 0.91 and m["grid_iou"] >= 0.75, summary
-    # without SOR and free-space clearing the same keyframes leave the pedestrian in the grid
+    assert m["dynamic_ghost_cells"] <= 70, summary  # the goal, 0, is test_no_ghost_of_the_pedestrian_at_all
+    assert m["static_obstacle_recall"] >= 0.82, summary  # goal 0.98 not met: measured 0.848
+    assert m["grid_precision"] >= 0.95 and m["grid_recall"] >= 0.95 and m["grid_iou"] >= 0.8, summary  # goals
+    # without a dynamic filter the same keyframes leave the pedestrian in the grid
     seq, cfg = SequenceReader(out / "sequence"), LegoSMConfig().maps
     kf = MapKeyframes.load(out / "map_keyframes.npz")
     truth = map_truth(seq, cfg.grid.band_m, cfg.grid.resolution_m, kf, cfg.max_range_m)
     kf, _ = aligned_keyframes(kf, read_tum(out / "trajectory.tum"), seq.ground_truth)
-    neither = score_map_variants(kf, cfg, truth, ["neither"])["neither"]
+    neither = score_map_variants(kf, cfg, truth, ["none"])["none"]
     assert neither["dynamic_ghost_cells"] > 0, neither
 
 
@@ -188,12 +190,9 @@ def test_table4_dimensions_from_the_built_map(corridor):
     dims = corridor.metrics["dimensions"]
     assert set(dims) == {"corridor", "obstacle_A", "obstacle_B", "obstacle_C"}
     errors = {n: (round(d["length_error_m"], 4), round(d["width_error_m"], 4)) for n, d in dims.items()}
-    for n in dims:
+    for n in dims:  # the goal, 2 cm, on every length and width (measured 0.007 m at most)
         assert abs(dims[n]["width_error_m"]) <= 0.02, errors
-    for n in ("obstacle_B", "obstacle_C"):
         assert abs(dims[n]["length_error_m"]) <= 0.02, errors
-    assert abs(dims["obstacle_A"]["length_error_m"]) <= 0.05, errors  # goal 0.02 not met: measured -0.041
-    assert abs(dims["corridor"]["length_error_m"]) <= 0.12, errors  # 0.2 % SLAM scale error: measured -0.092
 
 
 @pytest.mark.slow

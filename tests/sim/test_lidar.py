@@ -161,7 +161,7 @@ def test_robot_never_returns(room_sweep):
 
 
 def test_analytic_primitives_equal_mujoco_rays():
-    """The pedestrians' exact ray-primitive code agrees with MuJoCo's own ray casting."""
+    """The pedestrians' (and vehicles') exact ray-primitive code agrees with MuJoCo's own ray casting."""
     import mujoco
 
     from sim.sensor.lidar import ray_primitive_distance
@@ -170,6 +170,7 @@ def test_analytic_primitives_equal_mujoco_rays():
       <body pos="2 0.3 1.2" quat="0.9 0.1 0.3 0.2"><geom type="ellipsoid" size="0.13 0.21 0.3"/></body>
       <body pos="3 -0.4 0.5" quat="0.8 0.5 0.1 0.3"><geom type="capsule" size="0.07 0.4"/></body>
       <body pos="2.5 0.9 1.7"><geom type="sphere" size="0.1"/></body>
+      <body pos="-3 -1 1.2" quat="0.95 0.05 0.1 0.28"><geom type="box" size="0.9 0.4 0.5"/></body>
     </worldbody></mujoco>"""
     m = mujoco.MjModel.from_xml_string(xml)
     d = mujoco.MjData(m)

@@ -38,8 +38,9 @@ def random_scene(seed: int, k: int = 6, n: int = 1500):
     return kf, lab.astype(np.int8)
 
 
-CONFIGS = [OctoMapConfig(), OctoMapConfig(prob_hit=0.7), OctoMapConfig(clearing=False),
-           OctoMapConfig(resolution_m=0.1, clamping_min=0.3, clamping_max=0.8)]
+_EXACT = {"grazing_margin_m": 0.0, "min_crossing_m": 0.0}  # OctoMap's insertion exactly
+CONFIGS = [OctoMapConfig(**_EXACT), OctoMapConfig(prob_hit=0.7, **_EXACT), OctoMapConfig(clearing=False),
+           OctoMapConfig(resolution_m=0.1, clamping_min=0.3, clamping_max=0.8, **_EXACT)]
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -69,8 +70,8 @@ def test_the_pedestrian_room_writes_the_same_bt():
 def test_bbx_leaves_equal_pyoctomaps(seed):
     """The leaves of random boxes (and a z slab) are the ones pyoctomap's begin_leafs_bbx visits."""
     kf, lab = random_scene(seed)
-    ref = pyoctomap_tree(kf, lab, OctoMapConfig())
-    ours = build_octomap(kf, lab, OctoMapConfig())
+    ref = pyoctomap_tree(kf, lab, OctoMapConfig(**_EXACT))
+    ours = build_octomap(kf, lab, OctoMapConfig(**_EXACT))
     serialise_bt(ref)  # prune the reference as the .bt is written
     rng = np.random.default_rng(seed)
     lo = rng.uniform([-8, -8, -2], [6, 6, 1], (12, 3))

@@ -62,3 +62,20 @@ def test_fewer_than_k_plus_one_points_are_all_kept():
     assert sor_inliers(np.zeros((0, 3)), 15, 0.2).shape == (0,)
     keep = sor_inliers(np.concatenate([cluster, rng.uniform(0, 0.1, (1, 3)), far]), 15, 0.2)
     assert keep[:15].all() and not keep[15]
+
+
+def test_range_normalised_sor_keeps_a_far_sparse_wall_and_still_drops_planted_outliers():
+    """A near wall (0.05 m spacing, 2 m from the sensor) and a far wall sampled 10 times more sparsely (20 m away,
+    as a LiDAR samples it): plain SOR at the paper's eps drops the far wall; judged against the spacing expected
+    at its range, it stays, and the planted points still go."""
+    near = _wall() + [0.0, 2.0, 0.0]
+    a, b = np.meshgrid(np.arange(41) * 0.5, np.arange(13) * 0.5 / 2, indexing="ij")
+    far = np.column_stack([a.ravel() - 5.0, np.full(a.size, 20.0), b.ravel()])
+    planted = _planted(np.random.default_rng(3), 20) + [0.0, 2.0, 0.0]
+    xyz = np.concatenate([near, far, planted])
+    origins = np.array([[5.0, 0.0, 1.0]])
+    plain = sor_inliers(xyz, 15, 0.2)
+    assert plain[len(near):len(near) + len(far)].mean() < 0.2  # plain SOR takes the far wall for noise
+    keep = sor_inliers(xyz, 15, 2.0, origins=origins)
+    assert keep[:len(near)].mean() > 0.99 and keep[len(near):len(near) + len(far)].mean() > 0.97
+    assert not keep[len(near) + len(far):].any()
