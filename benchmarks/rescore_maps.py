@@ -30,7 +30,7 @@ def rescore(job) -> dict:
     from legosm.io.tum import read_tum
     from legosm.maps import build_map_products
     from legosm.maps.pointcloud import MapKeyframes
-    from sim.truth.dynamic_scoring import score_dynamic_filters
+    from sim.bench.run import dynamic_metrics
     from sim.truth.map_scoring import aligned_products, map_truth, score_maps
 
     run = Path(run)
@@ -44,11 +44,9 @@ def rescore(job) -> dict:
     built = score_maps(build_map_products(kf, mc), truth, mc.grid.band_m)
     row = {"run": str(run), **{k: s[k] for k in KEYS if k in s}, "grid_recall_as_built": built["grid_recall"],
            "objects_missing_names": s["objects_missing_names"]}
-    if any(o["class"] == "dynamic" for o in (seq.objects or {}).values()):
-        rows, _ = score_dynamic_filters(seq, aligned.keyframes, mc, truth, reference=cfg.deskew.reference)
-        own = rows["sor+clearing"]
-        row.update({"dynamic_sa": own["SA"], "dynamic_da": own["DA"], "dynamic_aa": own["AA"],
-                    "dufomap_aa": rows["dufomap"]["AA"], "dynamic_filtering": rows})
+    d = dynamic_metrics(seq, aligned.keyframes, cfg, truth)
+    if d.get("dynamic_filtering"):
+        row.update({k: v for k, v in d.items() if k != "dynamic_score_s"})
     return row
 
 

@@ -49,8 +49,8 @@ from sim.truth.dynamic_scoring import plot_dynamic_filters, score_dynamic_filter
 from sim.truth.loops import true_loop_pairs
 from sim.truth.map_scoring import aligned_products, map_truth, score_maps, storage_bytes
 
-__all__ = ["Check", "BenchResult", "run_bench", "run_metrics", "check_expect", "report_md", "fmt_value", "json_safe",
-           "METRICS_FILE"]
+__all__ = ["Check", "BenchResult", "run_bench", "run_metrics", "dynamic_metrics", "check_expect", "report_md",
+           "fmt_value", "json_safe", "METRICS_FILE"]
 
 METRICS_FILE = "metrics.json"
 ALIGNMENT_NOTE = "SE(3) Umeyama alignment of the trajectory onto the truth, as evo_ape -a"
@@ -219,7 +219,7 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
     m["map_score_s"] = time.perf_counter() - t0
     art["aligned_grid"] = aligned.grid
     art["map_xyz"] = products.map_xyz
-    m.update(_dynamic_metrics(seq, aligned.keyframes, slam_result.config, truth, art))
+    m.update(dynamic_metrics(seq, aligned.keyframes, slam_result.config, truth, art))
     return m
 
 
@@ -229,10 +229,10 @@ def _run_filter(cfg) -> str:
     return {(True, True): "sor+clearing", (False, True): "clearing", (True, False): "sor"}.get((sor, clearing), "none")
 
 
-def _dynamic_metrics(seq, keyframes, cfg, truth, art: dict) -> dict:
+def dynamic_metrics(seq, keyframes, cfg, truth, art: dict | None = None) -> dict:
     """``dynamic_sa/da/aa`` of the run's own filter, ``dufomap_aa`` and the ``dynamic_filtering`` table (every
-    filter side by side, :mod:`sim.truth.dynamic_scoring`), on the SE(3)-aligned map; nulls when the scene has
-    no dynamic object."""
+    filter side by side, :mod:`sim.truth.dynamic_scoring`), on the map of ``keyframes`` (the bench passes the
+    SE(3)-aligned ones); nulls when the scene has no dynamic object. ``art`` gets what the figure needs."""
     m = {k: None for k in section_keys("dynamic")}
     if not any(o["class"] == "dynamic" for o in (seq.objects or {}).values()):
         return m
@@ -242,7 +242,8 @@ def _dynamic_metrics(seq, keyframes, cfg, truth, art: dict) -> dict:
     m.update({"dynamic_sa": own["SA"], "dynamic_da": own["DA"], "dynamic_aa": own["AA"],
               "dufomap_aa": rows["dufomap"]["AA"], "dynamic_filtering": rows,
               "dynamic_filter": _run_filter(cfg), "dynamic_score_s": time.perf_counter() - t0})
-    art["dynamic"] = (keyframes, dyn_art)
+    if art is not None:
+        art["dynamic"] = (keyframes, dyn_art)
     return m
 
 

@@ -82,7 +82,7 @@ def score_dynamic_filters(sequence, keyframes, maps_cfg, truth, names=FILTERS, r
     """(rows, filtered): per filter name the :data:`DYNAMIC_FIELDS`, and the
     :class:`~legosm.maps.dynamic_filter.FilteredMap` s (for :func:`plot_dynamic_filters`). ``truth``: the
     :class:`sim.truth.map_scoring.MapTruth` of the run."""
-    from legosm.metrics.maps import dynamic_ghost_cells, static_obstacle_recall
+    from sim.truth.map_scoring import score_grid_against
 
     dynamic = map_point_dynamic(sequence, keyframes, reference)
     filtered = filtered or filter_maps(keyframes, maps_cfg, names)
@@ -91,10 +91,9 @@ def score_dynamic_filters(sequence, keyframes, maps_cfg, truth, names=FILTERS, r
     for name, fm in filtered.items():
         sa = float((fm.kept & ~dynamic).sum() / n_sta) if n_sta else float("nan")
         da = float((~fm.kept & dynamic).sum() / n_dyn) if n_dyn else float("nan")
+        g = score_grid_against(fm.grid, truth)
         rows[name] = {"SA": sa, "DA": da, "AA": float(np.sqrt(sa * da)) if n_dyn and n_sta else float("nan"),
-                      "ghost_cells": dynamic_ghost_cells(fm.grid, truth.grid, truth.dynamic),
-                      "static_obstacle_recall": static_obstacle_recall(fm.grid, truth.grid, truth.obstacle,
-                                                                       visible=truth.visible),
+                      "ghost_cells": g["dynamic_ghost_cells"], "static_obstacle_recall": g["static_obstacle_recall"],
                       "static_points": n_sta, "dynamic_points": n_dyn}
     return rows, {"filtered": filtered, "dynamic": dynamic}
 

@@ -12,8 +12,7 @@ Truth comes from the world geometry and the sequence's labels, never from the ma
 * ``visible``: truth-occupied cells some beam of the real sensor geometry could reach in the band from
   the true poses of the map keyframes (:func:`sim.truth.visibility.observable_cells`: rings, vertical
   field of view, min/max range, 3-D occlusion). Recall counts only these (a face against a wall, a wall
-  behind a parked car, was never seen and is neither a hit nor a miss). :func:`visible_cells`, the
-  older 2-D line-of-sight model, is kept for the navigation scoring.
+  behind a parked car, was never seen and is neither a hit nor a miss).
 
 :func:`score_maps` returns the flat ``metrics.json`` keys of ARCHITECTURE §6 plus a
 ``dimensions`` dict; :func:`score_map_variants` scores the grid of every dynamic filter of
@@ -21,11 +20,9 @@ Truth comes from the world geometry and the sequence's labels, never from the ma
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
 from legosm.io.mapserver import OCCUPIED, OccupancyGrid
 from legosm.maps.dynamic_filter import FILTERS
@@ -34,9 +31,9 @@ from sim.physics.world import compile_static, load_world
 from sim.truth.grid import object_boxes, truth_grid
 from sim.truth.visibility import column_poses, observable_cells
 
-__all__ = ["MapTruth", "map_truth", "object_cells", "missing_objects", "pedestrian_cells", "obstacle_cells", "dimension_targets", "visible_cells",
-           "score_maps", "score_map_variants", "score_run", "aligned_keyframes", "aligned_products", "storage_bytes",
-           "VARIANTS"]
+__all__ = ["MapTruth", "map_truth", "object_cells", "missing_objects", "pedestrian_cells", "obstacle_cells",
+           "dimension_targets", "score_grid_against", "score_maps", "score_map_variants", "score_run",
+           "aligned_keyframes", "aligned_products", "storage_bytes", "VARIANTS"]
 
 VARIANTS = FILTERS
 
@@ -49,38 +46,6 @@ class MapTruth:
         self.grid, self.dynamic, self.obstacle, self.targets, self.visible = grid, dynamic, obstacle, targets, visible
         self.objects = objects or {}
         """Per named static object: the flat indices of its visible cells (footprint within half a cell)."""
-
-
-@njit(cache=True, nogil=True)
-def _sight(occ, origins_ij, max_cells, n_dirs, out):  # pragma: no cover - compiled
-    h, w = occ.shape
-    for k in range(origins_ij.shape[0]):
-        oi, oj = origins_ij[k, 0], origins_ij[k, 1]
-        for a in range(n_dirs):
-            th = 2.0 * math.pi * a / n_dirs
-            di, dj = math.sin(th) * 0.5, math.cos(th) * 0.5
-            fi, fj = oi + 0.5, oj + 0.5
-            for _ in range(2 * max_cells):
-                fi += di
-                fj += dj
-                i, j = int(math.floor(fi)), int(math.floor(fj))
-                if i < 0 or i >= h or j < 0 or j >= w:
-                    break
-                if occ[i, j]:
-                    out[i, j] = True
-                    break
-
-
-def visible_cells(grid: OccupancyGrid, sensor_xy: np.ndarray, max_range_m: float, n_dirs: int = 4096) -> np.ndarray:
-    """(H, W) bool: truth-occupied cells first hit by a 2-D ray (``n_dirs`` per position, half-cell steps) from
-    any of the world positions ``sensor_xy`` (N, 2) within ``max_range_m``."""
-    occ = grid.data == OCCUPIED
-    out = np.zeros(grid.shape, dtype=bool)
-    ij = grid.world_to_cell(np.asarray(sensor_xy, dtype=np.float64).reshape(-1, 2))
-    h, w = grid.shape
-    ij = ij[(ij[:, 0] >= 0) & (ij[:, 0] < h) & (ij[:, 1] >= 0) & (ij[:, 1] < w)]
-    _sight(occ, ij.astype(np.int64), int(max_range_m / grid.resolution), int(n_dirs), out)
-    return out
 
 
 def pedestrian_cells(sequence, grid: OccupancyGrid) -> np.ndarray:
@@ -202,17 +167,26 @@ def missing_objects(built: OccupancyGrid, truth: MapTruth, tol_cells: int = 1) -
     return sorted(n for n, idx in truth.objects.items() if not near[idx].any())
 
 
-def score_maps(products, truth: MapTruth, band_m) -> dict:
-    """metrics.json map keys (grid_*, dynamic_ghost_cells, static_obstacle_recall) and ``dimensions``."""
-    from legosm.metrics.maps import dynamic_ghost_cells, rectangle_dimensions, score_grid, static_obstacle_recall
+def score_grid_against(grid: OccupancyGrid, truth: MapTruth) -> dict:
+    """One built grid's scores: ``score_grid``'s (grid_* and cell counts), ``dynamic_ghost_cells``,
+    ``static_obstacle_recall``, ``objects_missing`` (null when the truth names no object) and
+    ``objects_missing_names``."""
+    from legosm.metrics.maps import dynamic_ghost_cells, score_grid, static_obstacle_recall
 
-    out = score_grid(products.grid, truth.grid, visible=truth.visible)
-    out["dynamic_ghost_cells"] = dynamic_ghost_cells(products.grid, truth.grid, truth.dynamic)
-    out["static_obstacle_recall"] = static_obstacle_recall(products.grid, truth.grid, truth.obstacle,
-                                                           visible=truth.visible)
-    missing = missing_objects(products.grid, truth)
+    out = score_grid(grid, truth.grid, visible=truth.visible)
+    out["dynamic_ghost_cells"] = dynamic_ghost_cells(grid, truth.grid, truth.dynamic)
+    out["static_obstacle_recall"] = static_obstacle_recall(grid, truth.grid, truth.obstacle, visible=truth.visible)
+    missing = missing_objects(grid, truth)
     out["objects_missing"] = len(missing) if truth.objects else None
     out["objects_missing_names"] = missing
+    return out
+
+
+def score_maps(products, truth: MapTruth, band_m) -> dict:
+    """metrics.json map keys (:func:`score_grid_against` of the products' grid) and ``dimensions``."""
+    from legosm.metrics.maps import rectangle_dimensions
+
+    out = score_grid_against(products.grid, truth)
     pts = products.obstacle_xyz
     hgt = products.floor.height_above(pts)
     band = (hgt >= band_m[0]) & (hgt <= band_m[1])
@@ -272,15 +246,10 @@ def score_map_variants(keyframes, maps_cfg, truth: MapTruth, variants=None) -> d
     """The grid scores (``grid_*``, ghost cells, static-obstacle recall) of each dynamic filter's map
     (:mod:`legosm.maps.dynamic_filter`; names of :data:`VARIANTS`)."""
     from legosm.maps.dynamic_filter import filter_maps
-    from legosm.metrics.maps import dynamic_ghost_cells, score_grid, static_obstacle_recall
 
     rows = {}
     for name, fm in filter_maps(keyframes, maps_cfg, variants or VARIANTS).items():
-        r = score_grid(fm.grid, truth.grid, visible=truth.visible)
-        r["dynamic_ghost_cells"] = dynamic_ghost_cells(fm.grid, truth.grid, truth.dynamic)
-        r["static_obstacle_recall"] = static_obstacle_recall(fm.grid, truth.grid, truth.obstacle,
-                                                             visible=truth.visible)
-        r["objects_missing"] = len(missing_objects(fm.grid, truth)) if truth.objects else None
+        r = score_grid_against(fm.grid, truth)
         rows[name] = {k: r[k] for k in section_keys("map")}
     return rows
 
