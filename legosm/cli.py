@@ -116,11 +116,16 @@ def _info_parser(sub):
 
 
 def _info(args) -> int:
+    import numpy as np
+
     kind, src = _open_source(args.path, args)
     n = len(src)
     rows = [("path", str(args.path)), ("kind", kind), ("scans", str(n))]
+    unordered = int(np.count_nonzero(np.diff(np.asarray(src.stamps)) <= 0)) if n > 1 else 0
+    if unordered:
+        rows.append(("clock", f"{unordered} stamps not after the previous (slam orders, drops and counts them)"))
     if n:
-        t0, t1 = float(src.stamps[0]), float(src.stamps[-1])
+        t0, t1 = float(np.min(src.stamps)), float(np.max(src.stamps))
         rate = f", {(n - 1) / (t1 - t0):.2f} Hz" if n > 1 and t1 > t0 else ""
         rows.append(("duration", f"{t1 - t0:.3f} s ({t0:.3f} .. {t1:.3f}){rate}"))
         rows.append(("points (scan 0)", str(len(src[0]))))
@@ -132,6 +137,9 @@ def _info(args) -> int:
         rows.append(("objects", str(len(src.objects)) if src.objects is not None else "none"))
         if src.source:
             rows.append(("source", ", ".join(f"{k}={v}" for k, v in src.source.items())))
+        if src.faults is not None:
+            counts = src.faults.get("counts") or {}
+            rows.append(("faults", ", ".join(f"{k} {v}" for k, v in counts.items()) or "none hit a scan"))
     else:
         rows.append(("labels", "no"))
     if kind.startswith("rosbag"):
@@ -511,7 +519,10 @@ def _one_line(msg: str) -> str:
 
 def main(argv=None) -> int:
     """Entry point of the ``legosm`` console script; returns the exit status."""
+    from legosm import signals
+
     args = build_parser().parse_args(argv)
+    signals.install()
     try:
         return int(args.handler(args) or 0)
     except LegosmError as e:
@@ -520,9 +531,10 @@ def main(argv=None) -> int:
     except OSError as e:  # permission denied, disk full, ...: still one line, no traceback
         print(f"legosm: error: {_one_line(e)}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("legosm: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        print(signals.message("legosm", e, "run the same command again to start over (a SLAM run restarts from "
+                                           "its first scan)"), file=sys.stderr)
+        return signals.exit_code(e)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from legosm.errors import ConfigError
 from legosm.strict_yaml import StrictModel, merge_into, read_yaml_file, validate_model
 
 __all__ = [
-    "ProjectionConfig", "GroundConfig", "SegmentationConfig", "FeatureConfig", "DeskewConfig",
+    "IngestConfig", "ProjectionConfig", "GroundConfig", "SegmentationConfig", "FeatureConfig", "DeskewConfig",
     "OdometryConfig", "MappingConfig", "BackendConfig", "EuclideanLoopConfig", "LoopConfig",
     "GroundPlaneConfig", "OutlierConfig", "OctoMapConfig", "GridConfig", "MapsConfig",
     "LegoSMConfig", "load_config", "read_overrides",
@@ -25,6 +25,62 @@ __all__ = [
 
 
 _Strict = StrictModel
+
+
+class IngestConfig(_Strict):
+    """Scan ingest and fault handling (:mod:`legosm.ingest`, :mod:`legosm.frontend.spurious`,
+    re-localisation in :mod:`legosm.pipeline`)."""
+
+    reorder_window: int = Field(default=5, ge=0)
+    """A scan that arrives after at most this many scans with later stamps is put back in order; later, dropped."""
+    clock_reset_s: float = Field(default=1.0, gt=0)
+    """A stamp this far before the latest (and beyond the reorder window) is a clock reset: rebased."""
+    max_gap_s: float = Field(default=0.35, gt=0)
+    """After this long without a usable scan (lost or empty scans, a clock jump) the pose is re-localised
+    against the map instead of extrapolated."""
+    relocalise: bool = True
+    """Re-localise against the local map after a gap, and when mapping rejects a correction. (Not on an odometry
+    rejection: mapping corrects those as before; re-localising them moved loop_corridor_short_vehicle's length error
+    0.44 -> 0.61 %.)"""
+    bump_correction_m: float = Field(default=0.15, gt=0)
+    """A mapped step further than this plus half the expected step off the recent velocity (a bump, a slip the
+    odometry missed) resets the velocity estimates (the constant-velocity guess and the deskew motion), which would
+    otherwise carry the jump on. The half-step term keeps a 14 m/s vehicle's braking from counting (with 0.15 m
+    alone: loop_corridor_short_vehicle's length error 0.44 -> 0.70 %)."""
+    relocalise_search_m: float = Field(default=1.5, gt=0)
+    """Half-width of the square of start positions tried around the extrapolated pose (0.5 m apart)."""
+    relocalise_yaw_deg: float = Field(default=10.0, ge=0)
+    """Start headings tried: the extrapolated one and +-this."""
+    relocalise_min_inliers: float = Field(default=0.6, gt=0, le=1)
+    """A re-localised pose is taken when at least this share of the scan's surf points lie within 0.2 m of the
+    map and more than at the extrapolated pose."""
+    min_sector_gap_columns: int = Field(default=8, ge=1)
+    """A run of at least this many empty columns between returning ones is a missing sector (lost packets)."""
+    despeckle: bool = True
+    """Drop isolated near returns (dust, spray) before projection (:mod:`legosm.frontend.spurious`)."""
+    despike: bool = False
+    """Drop returns behind the surface around them, on both sides along the ring (multipath off wet walls), and
+    single returns just in front of both ring neighbours (dust before a wall) (:func:`legosm.frontend.spurious.
+    despike`). Off by default: it also drops wall returns seen through the gaps between people, whose rays then
+    no longer clear them (narrow_corridor_crowd_short seed 0: DA 0.953 -> 0.938, ghost cells 131 -> 171; the one
+    walker of narrow_corridor_short: 61 -> 74 ghost cells). Turn it on for wet, dusty roadways without crowds
+    (``--set ingest.despike=true``): the fault table of issue 23 was measured with it on."""
+    despike_jump_m: float = Field(default=0.3, gt=0)
+    despike_front_m: float | None = Field(default=0.04, gt=0)
+    """Also drop single returns more than this (+ 2 % of the range) in front of both ring neighbours: dust a
+    nearby wall's returns support (so :func:`despeckle` keeps it). Loop corridor in dust and wet walls: 23 % of
+    the spurious returns the other two checks leave; seed 4's ATE 0.365 -> 0.079 m, seed 1's 0.141 -> 0.041 m;
+    real returns removed in a clean narrow corridor: 1 of 382 k. None: off."""
+    despike_span: int = Field(default=3, ge=1)
+    """Columns looked at on each side. Measured (loop corridor, wet walls 10 % x 30 %, seed 0): span 2 removes
+    72 % of the phantom returns, 3: 80 %, 4: 82 %; real returns removed in a clean narrow corridor 68 / 109 / 136
+    of 382 k."""
+    despeckle_range_m: float = Field(default=6.0, gt=0)
+    despeckle_tolerance_m: float = Field(default=0.1, gt=0)
+    """A near return is isolated when none of its 8 range-image neighbours is within this (or 5 % of its
+    range) of it. Measured (loop corridor, dust 0.03 / m, seed 0): 0.2 m removes 80 % of the dust returns, 0.1 m
+    88 %, 0.05 m 90 %; real returns removed in a clean narrow corridor 338 of 382 k at all three. At 0.2 m the
+    dust and wet-wall run of seed 1 let the first (ungated) odometry step slide 0.5 m along the corridor."""
 
 
 class ProjectionConfig(_Strict):
@@ -450,6 +506,19 @@ class OctoMapConfig(_Strict):
     """The longest such stop (m)."""
     min_crossing_m: float = Field(default=0.0125, ge=0)
     """A voxel a ray runs through for less than this (a corner clipped) gets no miss; 0: OctoMap's walk."""
+    see_through: bool = False
+    """Drop map points seen *through* the map's own surfaces: a return whose ray crossed, between
+    ``see_through_depth_m`` and ``see_through_margin_m`` (or its grazing stop) before its endpoint, a voxel that
+    holds the endpoints of at least ``see_through_views`` keyframes is a multipath phantom (a wet wall mirroring
+    the beam) or a return through a surface (:func:`legosm.maps.octomap.see_through_points`); it is dropped before
+    the OctoMap, so its ray does not clear the wall it passed through. Off by default: measured (issue 23, loop
+    corridor 36 s, seed 0, wet walls 10 % x 30 %) it finds 84 % of the phantoms behind the walls, yet grid
+    precision only rises 0.355 -> 0.381 (the rest of a wet patch's phantoms still fill its cells), while on clean
+    and dusty runs it costs a little (narrow corridor IoU 0.774 -> 0.768, dusty precision 0.970 -> 0.962: dust
+    seen in the same voxel from 3 keyframes becomes a "surface")."""
+    see_through_depth_m: float = Field(default=3.0, gt=0)
+    see_through_margin_m: float = Field(default=0.15, ge=0)
+    see_through_views: int = Field(default=3, ge=1)
     clamping_min: float = Field(default=0.1192, gt=0, lt=0.5)
     clamping_max: float = Field(default=0.971, gt=0.5, lt=1)
     """OctoMap's clamping thresholds (its defaults): how much free / occupied evidence a voxel remembers."""
@@ -500,6 +569,7 @@ class MapsConfig(_Strict):
 class LegoSMConfig(_Strict):
     """The whole pipeline. ``LegoSMConfig.from_yaml(p)`` / ``.with_overrides(dict)``."""
 
+    ingest: IngestConfig = IngestConfig()
     projection: ProjectionConfig = ProjectionConfig()
     ground: GroundConfig = GroundConfig()
     segmentation: SegmentationConfig = SegmentationConfig()

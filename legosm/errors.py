@@ -21,7 +21,14 @@ __all__ = [
 
 
 class LegosmError(Exception):
-    """Base class of every error legosm and its bench raise on purpose."""
+    """Base class of every error legosm and its bench raise on purpose. The message is kept on one line: a
+    wrapped library message (a YAML parser's mark, a multi-line pydantic report) has its line breaks and runs of
+    white space collapsed."""
+
+    def __init__(self, message="", *args):
+        if isinstance(message, str):
+            message = " ".join(message.split())
+        super().__init__(message, *args)
 
 
 class ScanError(LegosmError):

@@ -28,6 +28,7 @@ from legosm.frontend.ground import ground_rows_for, mark_ground
 from legosm.frontend.odometry import ScanToScanOdometry
 from legosm.frontend.projection import decimated, project, rows_of
 from legosm.frontend.segmentation import segment
+from legosm.frontend.spurious import columns_with_returns, despeckle, despike, missing_sectors
 from legosm.keyframes import Anchor, KeyframeStore
 from legosm.lie import orthonormalize, pose_distance
 from legosm.map_recorder import MapKeyframeRecorder
@@ -77,6 +78,14 @@ class Estimate:
     n_points: int = 0
     n_dropped_nonfinite: int = 0
     time_from_azimuth: bool = False
+    source_index: int = -1
+    """Index of the scan in its source (``index`` counts the processed scans; they differ when the ingest
+    dropped or reordered scans)."""
+    gap_s: float = 0.0
+    """Seconds since the last scan with usable points, when over ``ingest.max_gap_s`` (else 0)."""
+    sectors_missing: int = 0
+    despeckled: int = 0
+    relocalised: bool = False
     timing_ms: dict = field(default_factory=dict)
 
 
@@ -164,6 +173,8 @@ class LegoSM:
         self.estimates: list[Estimate] = self.track.estimates
         self._map_recorder = MapKeyframeRecorder(c.maps)
         self._T_odom = np.eye(4)
+        self._T_odom_ref = np.eye(4)   # odometry pose of the odometry's reference (the last usable scan)
+        self._ref_stamp = None         # its stamp
         self._motion = np.eye(4)       # last scan-to-scan motion T_prev_cur
         self._motion_dt = 0.0
         self._T_aft = np.eye(4)        # last mapped pose, world frame
@@ -172,10 +183,17 @@ class LegoSM:
         self._last_map_stamp = -np.inf
         self._last_loop_stamp = -np.inf
         self._rejections = 0  # consecutive rejected odometry steps
+        self._gap_scans: list[int] = []  # track indices of the empty scans since the last usable one
+        self._last_usable = None  # track index of the last usable scan
+        self._col_empty = None  # per range-image column: running share of sweeps without a return there
+        self._motion_since = 0  # track index from which the deskew velocity is measured (reset by a bump)
+        self._prev_motion = (np.eye(4), 0.0)
         self._timer = StageTimer(STAGES)
         self.counters = {"points_in": 0, "dropped_nonfinite": 0, "skipped_scans": 0, "time_from_azimuth": 0,
                          "degenerate_odometry": 0, "degenerate_mapping": 0, "mapped": 0,
-                         "rejected_odometry": 0, "rejected_mapping": 0}
+                         "rejected_odometry": 0, "rejected_mapping": 0, "gaps": 0, "gap_s": 0.0,
+                         "relocalised": 0, "relocalise_failed": 0, "relocalise_search_won": 0, "sectors_missing": 0, "scans_missing_sectors": 0,
+                         "despeckled_points": 0, "despiked_points": 0, "bumps_detected": 0}
 
     # ------------------------------------------------------------------ input
 
@@ -196,11 +214,14 @@ class LegoSM:
 
     # ------------------------------------------------------------------ main
 
-    def process(self, scan: np.ndarray, stamp: float) -> Estimate:
-        """Register one scan (lidar frame, raw, stamp = sweep start in seconds)."""
+    def process(self, scan: np.ndarray, stamp: float, source_index: int | None = None) -> Estimate:
+        """Register one scan (lidar frame, raw, stamp = sweep start in seconds; stamps must increase, see
+        :mod:`legosm.ingest` for recordings whose clock failed). ``source_index``: the scan's index in its
+        source (default: the count of scans processed so far)."""
         c = self.config
         track = self.track
         idx = len(track)
+        src = idx if source_index is None else int(source_index)
         stamp = float(stamp)
         if track.stamps and stamp <= track.stamps[-1]:
             raise ScanError(f"scan {idx}: stamp {stamp:.6f} is not after the previous one ({track.stamps[-1]:.6f})")
@@ -208,8 +229,10 @@ class LegoSM:
         scan, dropped = self._clean(scan)
         self.counters["dropped_nonfinite"] += dropped
         self.counters["points_in"] += len(scan)
-        dt = stamp - track.stamps[-1] if track.stamps else 0.0
+        # The odometry registers against the last usable scan, however many empty ones came between.
+        dt = stamp - self._ref_stamp if self._ref_stamp is not None else 0.0
         period = self.sensor.period_s
+        gap = dt > c.ingest.max_gap_s
 
         times, derived = point_times(scan, self.sensor, c.deskew)
         if derived:
@@ -223,6 +246,24 @@ class LegoSM:
 
         with tm.stage("projection"):
             image = project(scan, self.sensor, c.projection)
+            n_speckle = 0
+            if c.ingest.despeckle:
+                image, n_speckle = despeckle(image, c.ingest.despeckle_range_m, c.ingest.despeckle_tolerance_m)
+                self.counters["despeckled_points"] += n_speckle
+            if c.ingest.despike:
+                image, n_spike = despike(image, c.ingest.despike_jump_m, c.ingest.despike_span,
+                                         c.ingest.despike_front_m)
+                self.counters["despiked_points"] += n_spike
+                n_speckle += n_spike
+            # Lost packets: azimuth runs without any return in the raw sweep; columns empty in most recent
+            # sweeps are the mount's shadow (or open sky), not lost packets.
+            empty = ~columns_with_returns(scan, self.sensor.columns)
+            self._col_empty = empty.astype(np.float32) if self._col_empty is None else \
+                0.9 * self._col_empty + 0.1 * empty
+            n_sectors, _ = missing_sectors(~empty, c.ingest.min_sector_gap_columns, self._col_empty > 0.5)
+            if n_sectors:
+                self.counters["sectors_missing"] += n_sectors
+                self.counters["scans_missing_sectors"] += 1
         with tm.stage("ground"):
             ground = mark_ground(image, self.sensor, c.ground)
         with tm.stage("segmentation"):
@@ -230,7 +271,13 @@ class LegoSM:
         if len(cloud.xyz) < 20:
             return self._skip(Estimate(index=idx, stamp=stamp, T_slam_lidar=np.eye(4), T_odom_lidar=np.eye(4),
                                        skipped=True, n_points=len(scan), n_dropped_nonfinite=dropped,
-                                       time_from_azimuth=derived), dt, tm)
+                                       time_from_azimuth=derived, source_index=src, sectors_missing=n_sectors,
+                                       despeckled=n_speckle), dt, tm)
+        if gap:
+            self.counters["gaps"] += 1
+            self.counters["gap_s"] += dt
+            # The deskew velocity restarts here: the poses of the gap are extrapolations, not measurements.
+            self._motion_since = len(track.ref_world)
         with tm.stage("features"):
             feats = extract_features(cloud, c.features)
 
@@ -243,13 +290,14 @@ class LegoSM:
                 ng = ~feats.less_flat_ground
                 walls = self._deskew(feats.less_flat_xyz[ng], feats.less_flat_time_s[ng], prior)
 
+        relocalise = gap
         with tm.stage("odometry"):
             degenerate_odom = False
             if self._odometry.has_reference:
                 guess = motion_per_period(self._motion, self._motion_dt, dt)
                 # No gate while the motion is unknown (first registration: the guess is zero motion, whatever the
                 # speed) or after MAX_REJECTIONS in a row (the velocity estimate is stale, not every solve wrong).
-                gate = self._motion_dt > 0 and self._rejections < MAX_REJECTIONS
+                gate = self._motion_dt > 0 and self._rejections < MAX_REJECTIONS and not gap
                 res = self._odometry.register(sharp, flat, guess, walls, gate=gate)
                 T_prev_cur = res.T_prev_cur
                 degenerate_odom = any(res.degenerate)
@@ -260,9 +308,12 @@ class LegoSM:
                     self._rejections = 0
             else:
                 T_prev_cur = np.eye(4)
-            self._T_odom = orthonormalize(self._T_odom @ T_prev_cur)
-            if track.stamps:
+            self._T_odom = orthonormalize(self._T_odom_ref @ T_prev_cur)
+            self._T_odom_ref = self._T_odom
+            if self._ref_stamp is not None:
+                self._prev_motion = (self._motion, self._motion_dt)
                 self._motion, self._motion_dt = T_prev_cur, dt
+            self._ref_stamp = stamp
 
         # The clouds that are kept (next odometry reference, mapping) use the same motion, except
         # while there is no map-corrected history yet: then this scan's odometry is the best guess.
@@ -283,19 +334,64 @@ class LegoSM:
             self._fix_first_stamp()
         est = Estimate(index=idx, stamp=stamp, T_slam_lidar=np.eye(4), T_odom_lidar=self._T_odom @ self._T_ref_stamp,
                        degenerate_odometry=degenerate_odom, n_points=len(scan), n_dropped_nonfinite=dropped,
-                       time_from_azimuth=derived)
+                       time_from_azimuth=derived, source_index=src, gap_s=dt if gap else 0.0,
+                       sectors_missing=n_sectors, despeckled=n_speckle)
         # The first scan has no motion estimate to deskew it, so mapping (and keyframe 0) starts
         # with the second: a crawler moving 0.6 m/s smears the first sweep by 6 cm.
-        if track.stamps and stamp - self._last_map_stamp >= c.mapping.interval_s - 1e-6:
-            self._map(est, kept, tm)
+        if track.stamps and (relocalise or stamp - self._last_map_stamp >= c.mapping.interval_s - 1e-6):
+            self._map(est, kept, tm, relocalise=relocalise and c.ingest.relocalise)
         T_ref = orthonormalize(self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom)
+        if track.ref_world and not gap and est.loop is None:  # a loop's correction is no bump
+            self._check_jump(idx, stamp, T_ref, dt)
         track.ref_world.append(T_ref)
         if c.maps.enabled and est.mapped:
             keep = image.valid & (image.range_m <= c.maps.max_range_m)
-            self._map_recorder.offer(idx, stamp, T_ref, lambda: self._deskew(image.xyz[keep], image.time_s[keep],
+            self._map_recorder.offer(src, stamp, T_ref, lambda: self._deskew(image.xyz[keep], image.time_s[keep],
                                                                               motion), self._store)
         est.T_slam_lidar = T_ref @ self._T_ref_stamp
+        if self._gap_scans:
+            self._fill_gap(est)
+        self._last_usable = idx
         return self._finish(est, tm)
+
+    def _check_jump(self, idx: int, stamp: float, T_ref: np.ndarray, dt: float) -> None:
+        """A step of the mapped pose ``ingest.bump_correction_m`` off the recent velocity is a jump no motion model
+        saw (a bump, a slip): the velocity estimates (constant-velocity guess, deskew motion) restart after it
+        instead of carrying it on for ``deskew.motion_window`` scans."""
+        ref = self.track.ref_world
+        w = min(self.config.deskew.motion_window, len(ref) - 1 - self._motion_since)
+        if w < 1:
+            return
+        v = motion_per_period(orthonormalize(se3_inverse(ref[-1 - w]) @ ref[-1]),
+                              self.track.stamps[-1] - self.track.stamps[-1 - w], dt)
+        step = se3_inverse(ref[-1]) @ T_ref
+        d = step[:3, 3] - v[:3, 3]
+        # Sideways (a slip), and beyond half the expected step too: a vehicle's braking and cornering at 1.4 m per
+        # sweep change its step by more than a crawler's whole step.
+        u = v[:3, 3] / max(float(np.linalg.norm(v[:3, 3])), 1e-9)
+        off = float(np.linalg.norm(d - (d @ u) * u))
+        if off > self.config.ingest.bump_correction_m + 0.5 * float(np.linalg.norm(v[:3, 3])):
+            self.counters["bumps_detected"] += 1
+            self._motion, self._motion_dt = self._prev_motion
+            self._motion_since = len(ref) + 1
+            log.info("scan %d at %.3f s: a %.2f m jump off the motion (a bump?); velocity estimates restarted",
+                     idx, stamp, off)
+
+    def _fill_gap(self, est: Estimate) -> None:
+        """Once a scan is registered after empty ones (a blackout): their extrapolated poses become the
+        interpolation between the last usable scan's pose and this one's, by stamp."""
+        from legosm.types import interpolate_poses
+
+        gap, self._gap_scans = self._gap_scans, []
+        if self._last_usable is None:
+            return
+        a = self._last_usable
+        T_a = self._store.resolve([self.track.anchors[a]])[0]
+        t = np.array([self.track.stamps[a], est.stamp])
+        poses = interpolate_poses(t, np.stack([T_a, est.T_slam_lidar]), np.array([self.track.stamps[j] for j in gap]))
+        for j, T in zip(gap, poses):
+            self.track.estimates[j].T_slam_lidar = T
+            self.track.anchors[j] = self._store.anchor_of(T)
 
     def _thinned(self, surf: np.ndarray) -> np.ndarray:
         """The scan's surf cloud for matching, at most about ``mapping.max_scan_surfs`` points: a coarser voxel leaf
@@ -336,7 +432,7 @@ class LegoSM:
         lateral / 0.3 deg yaw per scan was measured on loop_corridor_short).
         """
         ref, stamps = self.track.ref_world, self.track.stamps
-        w = min(self.config.deskew.motion_window, len(ref) - 1)
+        w = min(self.config.deskew.motion_window, len(ref) - 1 - self._motion_since)
         if w < 1:
             return motion_per_period(self._motion, self._motion_dt, self.sensor.period_s)
         a, b = ref[-1 - w], ref[-1]
@@ -367,7 +463,7 @@ class LegoSM:
         scan (``trajectory()`` has the loop-corrected ones)."""
         return self.T_out @ est.T_slam_lidar
 
-    def _map(self, est: Estimate, kept: _ScanInput, tm: ScanTimes) -> None:
+    def _map(self, est: Estimate, kept: _ScanInput, tm: ScanTimes, relocalise: bool = False) -> None:
         c = self.config
         idx, stamp = est.index, est.stamp
         with tm.stage("mapping"):
@@ -381,12 +477,22 @@ class LegoSM:
                 cm, sm, changed = self._local_map.build(self.keyframes, guess[:3, 3])
                 if changed:
                     self._matcher.set_map(cm, sm)
-                res = self._matcher.refine(corner, self._thinned(surf), guess,
-                                           pose_distance(self._T_odom_at_map, self._T_odom))
+                thin = self._thinned(surf)
+                res = self._matcher.refine(corner, thin, guess, pose_distance(self._T_odom_at_map, self._T_odom))
                 T = res.T_world_lidar
                 est.degenerate_mapping = res.degenerate
                 if res.rejected:
                     self._reject("mapping", idx, stamp, "scan-to-map correction beyond the gate")
+                if (relocalise or res.rejected) and c.ingest.relocalise and self._matcher.map_ready:
+                    found = self._matcher.relocalise(corner, thin, guess, c.ingest)
+                    if found is not None:
+                        T = found
+                        est.relocalised = True
+                        self.counters["relocalised"] += 1
+                        self.counters["relocalise_search_won"] += int(self._matcher.search_won)
+                        log.info("scan %d at %.3f s: re-localised against the map", idx, stamp)
+                    else:
+                        self.counters["relocalise_failed"] += 1
             self._T_aft, self._T_odom_at_map, self._last_map_stamp = orthonormalize(T), self._T_odom.copy(), stamp
             T = self._T_aft
             est.mapped = True
@@ -399,7 +505,7 @@ class LegoSM:
                 self._graph.update()
                 T = self._graph.pose(k)
                 points = self._nonground(kept) if self._points_leaf else None
-                self._add_keyframe(Keyframe(id=k, scan_index=idx, stamp=stamp, T_world_lidar=T,
+                self._add_keyframe(Keyframe(id=k, scan_index=est.source_index, stamp=stamp, T_world_lidar=T,
                                             corner=corner.astype(np.float32), surf=surf.astype(np.float32),
                                             points=points))
                 self._T_aft = T
@@ -447,12 +553,13 @@ class LegoSM:
         """A scan without usable points: its pose is extrapolated with the last motion."""
         log.warning("scan %d at %.3f s: no usable points; pose extrapolated", est.index, est.stamp)
         self.counters["skipped_scans"] += 1
-        step = motion_per_period(self._motion, self._motion_dt, dt) if self.track.stamps else np.eye(4)
-        self._T_odom = self._T_odom @ step
+        step = motion_per_period(self._motion, self._motion_dt, dt) if self._ref_stamp is not None else np.eye(4)
+        self._T_odom = self._T_odom_ref @ step
         T_ref = self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom
         self.track.ref_world.append(T_ref)
         est.T_slam_lidar = T_ref @ self._T_ref_stamp
         est.T_odom_lidar = self._T_odom @ self._T_ref_stamp
+        self._gap_scans.append(est.index)
         return self._finish(est, tm)
 
     def _finish(self, est: Estimate, tm: ScanTimes) -> Estimate:

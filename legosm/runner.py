@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from legosm.config import LegoSMConfig
+from legosm.ingest import plan_ingest
 from legosm.io.atomic import atomic_dir, atomic_write_text
 from legosm.io.loops import loops_csv_text
 from legosm.io.tum import write_tum
@@ -45,6 +46,8 @@ class SlamResult:
     """:class:`legosm.maps.MapProducts` when maps are enabled."""
     config: LegoSMConfig | None = None
     """The resolved config the run used."""
+    source_index: np.ndarray | None = None
+    """(M,) the source index of each trajectory row (the ingest may drop or reorder scans)."""
 
 
 def _loops_csv(pipe) -> str:
@@ -56,16 +59,28 @@ def _loops_csv(pipe) -> str:
     return loops_csv_text(rows)
 
 
-def _scans_csv(pipe) -> str:
-    lines = ["scan,stamp,mapped,keyframe,skipped,degenerate_odometry,degenerate_mapping,points,dropped_nonfinite"]
+SCANS_CSV_HEADER = ("scan,stamp,mapped,keyframe,skipped,degenerate_odometry,degenerate_mapping,points,"
+                    "dropped_nonfinite,gap_s,sectors_missing,despeckled,relocalised,ingest")
+"""``scans.csv``: one row per processed scan, in processing order (the rows of trajectory.tum). ``scan`` is the
+scan's index in the source, ``stamp`` the stamp it was processed at; ``gap_s`` the time since the last usable
+scan when it exceeded ``ingest.max_gap_s``; ``sectors_missing`` runs of empty columns (lost packets);
+``despeckled`` isolated near returns and multipath spikes removed; ``relocalised`` 1 when the pose was re-found against the
+map; ``ingest`` what the ingest did to it (``reordered``, ``rebased`` or empty)."""
+
+
+def _scans_csv(pipe, flags: dict | None = None) -> str:
+    flags = flags or {}
+    lines = [SCANS_CSV_HEADER]
     for e in pipe.estimates:
         kf = "" if e.keyframe is None else str(e.keyframe)
-        lines.append(f"{e.index},{e.stamp:.9f},{int(e.mapped)},{kf},{int(e.skipped)},{int(e.degenerate_odometry)},"
-                     f"{int(e.degenerate_mapping)},{e.n_points},{e.n_dropped_nonfinite}")
+        lines.append(f"{e.source_index},{e.stamp:.9f},{int(e.mapped)},{kf},{int(e.skipped)},"
+                     f"{int(e.degenerate_odometry)},{int(e.degenerate_mapping)},{e.n_points},{e.n_dropped_nonfinite},"
+                     f"{e.gap_s:.3f},{e.sectors_missing},{e.despeckled},{int(e.relocalised)},"
+                     f"{flags.get(e.source_index, '')}")
     return "\n".join(lines) + "\n"
 
 
-def write_slam_outputs(pipe, out: Path, extra_config: dict | None = None, maps=None) -> None:
+def write_slam_outputs(pipe, out: Path, extra_config: dict | None = None, maps=None, ingest=None) -> None:
     """Write the outputs of a finished :class:`~legosm.pipeline.LegoSM` (and its map products) into ``out``."""
     import yaml
 
@@ -75,11 +90,14 @@ def write_slam_outputs(pipe, out: Path, extra_config: dict | None = None, maps=N
     write_tum(out / "trajectory.tum", pipe.trajectory())
     write_tum(out / "odometry.tum", pipe.odometry())
     atomic_write_text(out / "loops.csv", _loops_csv(pipe))
-    atomic_write_text(out / "scans.csv", _scans_csv(pipe))
+    atomic_write_text(out / "scans.csv", _scans_csv(pipe, ingest.flags if ingest is not None else None))
     stages = pipe.timing()
     timing = {"stages": {k: v for k, v in stages.items() if k != "scans_per_s"},
               "scans_per_s": stages.get("scans_per_s", 0.0), "scans": len(pipe.estimates),
               "keyframes": len(pipe.keyframes), "loops": len(pipe.loops), "counters": dict(pipe.counters)}
+    if ingest is not None:
+        timing["ingest"] = {**ingest.counts, "dropped_scans": sorted(int(i) for i, f in ingest.flags.items()
+                                                                       if f in ("late", "duplicate", "bad_stamp"))}
     if maps is not None:
         maps.keyframes.save(out / "map_keyframes.npz")
         timing["maps"] = {**maps.summary(), "bytes": write_map_products(maps, out)}
@@ -105,13 +123,14 @@ def run_slam(source, out=None, config: LegoSMConfig | None = None, *, sensor: Se
         sensor = sensor_preset("vlp16")
     pipe = LegoSM(config, sensor, initial_pose=initial_pose)
     n = len(source) if limit is None else min(limit, len(source))
-    stamps = np.asarray(source.stamps)
-    with ProgressBar("slam", n, enabled=progress, count="{task.completed:.0f}/{task.total:.0f} scans",
+    plan = plan_ingest(np.asarray(source.stamps)[:n], pipe.input_sensor.period_s, pipe.config.ingest)
+    _warn_ingest(plan.counts)
+    with ProgressBar("slam", len(plan), enabled=progress, count="{task.completed:.0f}/{task.total:.0f} scans",
                      fields="{task.fields[kf]} keyframes, {task.fields[loops]} loops, {task.fields[ms]:.0f} ms/scan",
                      kf=0, loops=0, ms=0.0) as bar:
-        for i in range(n):
-            est = pipe.process(source[i], float(stamps[i]))
-            bar.update(i + 1, kf=len(pipe.keyframes), loops=len(pipe.loops), ms=est.timing_ms.get("total", 0.0))
+        for k, (i, t) in enumerate(zip(plan.order.tolist(), plan.stamps.tolist())):
+            est = pipe.process(source[i], t, source_index=i)
+            bar.update(k + 1, kf=len(pipe.keyframes), loops=len(pipe.loops), ms=est.timing_ms.get("total", 0.0))
     c = pipe.counters
     if c["dropped_nonfinite"]:
         log.warning("dropped %d NaN/inf points", c["dropped_nonfinite"])
@@ -125,16 +144,31 @@ def run_slam(source, out=None, config: LegoSMConfig | None = None, *, sensor: Se
                         what)
     if c["skipped_scans"]:
         log.warning("%d empty scans skipped (poses extrapolated)", c["skipped_scans"])
+    if c["gaps"]:
+        log.warning("%d gaps (%.1f s without a usable scan): re-localised %d times against the map, %d failed",
+                    c["gaps"], c["gap_s"], c["relocalised"], c["relocalise_failed"])
+    if c["scans_missing_sectors"]:
+        log.warning("%d scans missed azimuth sectors (lost packets?): %d sectors", c["scans_missing_sectors"],
+                    c["sectors_missing"])
     maps = None
     if pipe.config.maps.enabled:
         maps = build_maps(pipe.map_keyframes(), pipe.config.maps, progress=progress)
     if out is not None:
         out = Path(out)
         with atomic_dir(out, overwrite=overwrite) as tmp:
-            write_slam_outputs(pipe, tmp, extra_config, maps)
+            write_slam_outputs(pipe, tmp, extra_config, maps, plan)
     return SlamResult(out=out, trajectory=pipe.trajectory(), odometry=pipe.odometry(), loops=list(pipe.loops),
-                      timing=pipe.timing(), counters=dict(c), sensor=sensor, maps=maps,
-                      config=pipe.config)
+                      timing=pipe.timing(), counters={**c, **{f"ingest_{k}": v for k, v in plan.counts.items()}},
+                      sensor=sensor, maps=maps, config=pipe.config,
+                      source_index=np.array([e.source_index for e in pipe.estimates], dtype=np.int64))
+
+
+def _warn_ingest(counts: dict) -> None:
+    """One warning line for a recording whose clock failed."""
+    parts = [f"{counts[k]} {k.replace('_', ' ')}" for k in ("clock_resets", "reordered", "dropped_late",
+                                                             "dropped_duplicate", "dropped_bad_stamp") if counts[k]]
+    if parts:
+        log.warning("scan stamps out of order (a clock fault): %s", ", ".join(parts))
 
 
 def build_maps(keyframes, cfg, progress: bool = True):

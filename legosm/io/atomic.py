@@ -1,8 +1,10 @@
 """Atomic file and folder writes: readers never see a half-written result.
 
 Everything is first written under a hidden temporary name in the destination's own
-folder (``.name.tmp-<random>``, so the final rename stays on one filesystem), then
-renamed into place on success and removed on error.
+folder (``.name.tmp-<pid>-<random>``, so the final rename stays on one filesystem), then
+renamed into place on success and removed on error (and on SIGINT / SIGTERM in the CLIs,
+:mod:`legosm.signals`). The temporary names of a process that died without cleaning up (SIGKILL,
+power loss) are removed by the next write to the same destination (:func:`remove_stale`).
 """
 from __future__ import annotations
 
@@ -13,11 +15,46 @@ import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_path", "atomic_dir"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_path", "atomic_dir", "remove_stale"]
 
 
 def _temp_name(path: Path, kind: str = "tmp") -> Path:
-    return path.parent / f".{path.name}.{kind}-{secrets.token_hex(4)}"
+    return path.parent / f".{path.name}.{kind}-{os.getpid()}-{secrets.token_hex(4)}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def remove_stale(path) -> list[Path]:
+    """Remove the temporary siblings of ``path`` (``.name.tmp-<pid>-*``, ``.name.old-<pid>-*``) whose process is
+    gone; returns them. Another live process's temporaries are left alone."""
+    path = Path(path)
+    gone = []
+    try:
+        siblings = list(path.parent.glob(f".{glob_escape(path.name)}.*-*-*"))
+    except OSError:
+        return gone
+    for p in siblings:
+        kind, _, rest = p.name[len(path.name) + 2:].partition("-")
+        pid = rest.split("-", 1)[0]
+        if kind in ("tmp", "old") and pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            _remove(p)
+            gone.append(p)
+    return gone
+
+
+def glob_escape(name: str) -> str:
+    """``name`` with glob metacharacters escaped."""
+    import glob
+
+    return glob.escape(name)
 
 
 def _remove(path: Path) -> None:
@@ -61,6 +98,7 @@ def atomic_path(path, *, overwrite: bool = True, nested: bool = False) -> Iterat
     path = Path(path)
     if not overwrite and os.path.lexists(path):
         raise FileExistsError(f"{path}: already exists (pass overwrite=True to replace it)")
+    remove_stale(path)
     stage = _temp_name(path)
     if nested:
         stage.mkdir()
@@ -100,6 +138,7 @@ def atomic_dir(path, overwrite: bool = False) -> Iterator[Path]:
     path = Path(path)
     if not overwrite and os.path.lexists(path):
         raise FileExistsError(f"{path}: already exists (pass overwrite=True to replace it)")
+    remove_stale(path)
     tmp = _temp_name(path)
     tmp.mkdir()
     try:

@@ -150,6 +150,14 @@ def _read_pgm(path: Path) -> np.ndarray:
     return np.frombuffer(body, dtype=np.uint8).reshape(h, w)
 
 
+def _number(meta: dict, key: str, path: Path, default: float | None = None) -> float:
+    """A finite real number field of a map YAML (``default`` when absent)."""
+    v = meta.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise FormatError(f"{path}: field {key!r} must be a finite number, got {v!r}")
+    return float(v)
+
+
 def read_map_server(yaml_path: str | Path) -> OccupancyGrid:
     """Read a map_server YAML + PGM pair (trinary or scale; ``negate`` honoured)."""
     yaml_path = Path(yaml_path)
@@ -157,6 +165,8 @@ def read_map_server(yaml_path: str | Path) -> OccupancyGrid:
         meta = yaml.safe_load(yaml_path.read_text())
     except OSError as exc:
         raise FormatError(f"{yaml_path}: cannot read map YAML: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise FormatError(f"{yaml_path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
     except yaml.YAMLError as exc:
         raise FormatError(f"{yaml_path}: malformed YAML: {str(exc).splitlines()[0]}") from None
     if not isinstance(meta, dict):
@@ -164,10 +174,7 @@ def read_map_server(yaml_path: str | Path) -> OccupancyGrid:
     for key in ("image", "resolution", "origin"):
         if key not in meta:
             raise FormatError(f"{yaml_path}: missing field {key!r}")
-    try:
-        res = float(meta["resolution"])
-    except (TypeError, ValueError):
-        raise FormatError(f"{yaml_path}: field 'resolution' must be a number, got {meta['resolution']!r}") from None
+    res = _number(meta, "resolution", yaml_path)
     origin = meta["origin"]
     if (not isinstance(origin, list) or len(origin) != 3
             or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in origin)):
@@ -176,14 +183,24 @@ def read_map_server(yaml_path: str | Path) -> OccupancyGrid:
         raise FormatError(f"{yaml_path}: field 'origin': rotated maps (yaw {origin[2]}) are not supported")
     if not (math.isfinite(res) and res > 0):
         raise FormatError(f"{yaml_path}: field 'resolution' must be positive, got {res}")
-    img_path = Path(str(meta["image"]))
+    if not isinstance(meta["image"], str) or not meta["image"]:
+        raise FormatError(f"{yaml_path}: field 'image' must be the PGM file's path, got {meta['image']!r}")
+    negate = meta.get("negate", 0)
+    if negate not in (0, 1) or isinstance(negate, float):
+        raise FormatError(f"{yaml_path}: field 'negate' must be 0 or 1, got {negate!r}")
+    occ_t = _number(meta, "occupied_thresh", yaml_path, _OCC_THRESH)
+    free_t = _number(meta, "free_thresh", yaml_path, _FREE_THRESH)
+    if not 0.0 <= free_t <= occ_t <= 1.0:
+        raise FormatError(f"{yaml_path}: fields 'free_thresh' ({free_t}) and 'occupied_thresh' ({occ_t}) must "
+                          f"satisfy 0 <= free_thresh <= occupied_thresh <= 1")
+    img_path = Path(meta["image"])
     if not img_path.is_absolute():
         img_path = yaml_path.parent / img_path
-    img = _read_pgm(img_path)[::-1].astype(np.float64)
-    negate = int(meta.get("negate", 0))
+    try:
+        img = _read_pgm(img_path)[::-1].astype(np.float64)
+    except FormatError as exc:
+        raise FormatError(f"{yaml_path}: field 'image': {exc}") from None
     occ_p = (img / 255.0) if negate else (255.0 - img) / 255.0
-    occ_t = float(meta.get("occupied_thresh", _OCC_THRESH))
-    free_t = float(meta.get("free_thresh", _FREE_THRESH))
     data = np.full(img.shape, UNKNOWN, dtype=np.int8)
     data[occ_p > occ_t] = OCCUPIED
     data[occ_p < free_t] = FREE

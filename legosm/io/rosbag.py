@@ -42,7 +42,6 @@ from legosm.sensors import SensorSpec, ring_from_elevation
 from legosm.types import (
     SCAN_DTYPE,
     Trajectory,
-    first_unordered,
     matrix_from_quat_wxyz,
     quat_wxyz_from_matrix,
     validate_scan,
@@ -97,7 +96,8 @@ def write_rosbag(source, path, version: int = 2, points_topic: str = "/velodyne_
     ROS 2 bag folder (sqlite3 storage, metadata version 8). The bag log time and
     ``header.stamp`` are the scan stamps. Ground truth, when the source has it, is
     written as Odometry on ``odom_topic`` (poses T_world_lidar at the scan stamps,
-    interpolated if needed). The bag appears at ``path`` only once complete.
+    interpolated if needed; at the scans' ``true_stamps`` when the source has them, a
+    faulted sequence). The bag appears at ``path`` only once complete.
     """
     path = Path(path)
     if version not in (1, 2):
@@ -111,7 +111,13 @@ def write_rosbag(source, path, version: int = 2, points_topic: str = "/velodyne_
     stamps = np.asarray(source.stamps, dtype=np.float64)
     if len(stamps) != len(source):
         raise SequenceError(f"{path}: source has {len(source)} scans but {len(stamps)} stamps")
-    gt_poses = None if source.ground_truth is None else poses_at(source.ground_truth, stamps, str(path))
+    # A source whose recorded stamps are faulty (a faulted simulation) knows the true time of each scan: the
+    # ground truth is written at those, so the odometry topic stays a trajectory.
+    true = np.asarray(getattr(source, "true_stamps", stamps), dtype=np.float64)
+    gt_poses = None
+    if source.ground_truth is not None:
+        gt_poses = source.true_poses() if hasattr(source, "true_poses") else poses_at(source.ground_truth, stamps,
+                                                                                     str(path))
     ts = _typestore(version)
     T = ts.types
     Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
@@ -164,8 +170,9 @@ def write_rosbag(source, path, version: int = 2, points_topic: str = "/velodyne_
                                   data=data, is_dense=True)
                 w.write(c_pts, log_ns, serialize(msg, _PC2))
                 if c_odom is not None:
-                    w.write(c_odom, log_ns, serialize(_odometry(T, header(i, sec, nsec, world_frame), frame_id,
-                                                                gt_poses[i]), ODOMETRY_TYPE))
+                    tsec, tnsec = _split_stamp(float(true[i]), f"{path}: scan {i}")
+                    w.write(c_odom, tsec * 10**9 + tnsec, serialize(_odometry(T, header(i, tsec, tnsec, world_frame),
+                                                                              frame_id, gt_poses[i]), ODOMETRY_TYPE))
                 written = i + 1
             if written != len(stamps):
                 raise SequenceError(f"{path}: the source yielded {written} of its {len(stamps)} scans")
@@ -377,10 +384,7 @@ class RosbagSource:
             stamps.append(_raw_header_stamp(raw, r.is2))
         self._index = index
         self.stamps = np.array(stamps, dtype=np.float64)
-        i = first_unordered(self.stamps)
-        if i is not None:
-            raise SequenceError(f"{self.path}: topic {points_topic!r}: header stamp of message {i} "
-                                f"({self.stamps[i]:.9f}) is not after message {i - 1} ({self.stamps[i - 1]:.9f})")
+        # Header stamps that repeat or go backwards (a clock fault) are kept: the SLAM's ingest orders them.
         if sensor is None and self._decoder is not None and len(self):
             self[0]  # the decoder detects the model from the packets
             sensor = sensor_for_model(self._decoder.model_id)

@@ -7,7 +7,11 @@ SEQ/stamps.txt         # one stamp per line, seconds, '%.9f'
 SEQ/ground_truth.tum   # optional: T_world_lidar at each stamp (TUM)
 SEQ/labels/000000.npy  # optional: int32 object id per point, same order as the scan; -1 = none
 SEQ/objects.yaml       # optional: objects: {id: {name: str, class: static|dynamic|ground}}
+SEQ/faults.yaml        # optional (a faulted simulation): faults, counts, events, true_stamps (one per scan)
 ```
+Stamps are the recorded ones: on a clock fault they may repeat or go backwards (the SLAM's ingest orders
+them, :mod:`legosm.ingest`). With ``faults.yaml`` the truth is timed by ``true_stamps`` (file order) and
+``ground_truth.tum`` holds the same poses sorted by true time.
 :class:`SequenceWriter` streams scans into a hidden temporary folder and renames it into
 place only when the ``with`` block ends cleanly; :class:`SequenceReader` checks that the
 files agree with each other and loads scans on demand.
@@ -24,7 +28,7 @@ import yaml
 from legosm.errors import FormatError, SequenceError, TrajectoryError
 from legosm.io.atomic import atomic_dir
 from legosm.io.source import nonfinite_allowed, poses_at
-from legosm.io.tum import check_stamps, format_tum, read_tum, rows_from_text
+from legosm.io.tum import format_tum, read_tum, rows_from_text
 from legosm.sensors import SensorSpec
 from legosm.types import Trajectory, is_se3, validate_scan
 
@@ -92,8 +96,12 @@ class SequenceWriter:
     that must be YAML-serialisable. Scans are written to disk as they are added.
     """
 
-    def __init__(self, path, sensor: SensorSpec, source: dict | None = None, overwrite: bool = False):
+    def __init__(self, path, sensor: SensorSpec, source: dict | None = None, overwrite: bool = False,
+                 strict_stamps: bool = True):
         self.path = Path(path)
+        self.strict_stamps = strict_stamps
+        self._true: list[float] = []
+        self._faults: dict | None = None
         if not isinstance(sensor, SensorSpec):
             raise SequenceError(f"{self.path}: sensor must be a legosm.sensors.SensorSpec, got {type(sensor).__name__}")
         source = {} if source is None else source
@@ -151,8 +159,9 @@ class SequenceWriter:
             raise SequenceError(f"{self.path}: SequenceWriter is not open; use 'with SequenceWriter(...) as w:'")
         return self._tmp
 
-    def add(self, scan: np.ndarray, stamp: float, T_world_lidar=None, labels=None) -> None:
-        """Append one scan with its stamp (s), optional true pose T_world_lidar (4x4) and labels."""
+    def add(self, scan: np.ndarray, stamp: float, T_world_lidar=None, labels=None, true_stamp=None) -> None:
+        """Append one scan with its stamp (s), optional true pose T_world_lidar (4x4) and labels; ``true_stamp``
+        (s) when the recorded stamp is faulty (with ``strict_stamps=False``; needs :meth:`set_faults`)."""
         tmp = self._require_open()
         i = len(self._stamps)
         scan = validate_scan(scan, source=f"{self.path}: scan {i}", allow_empty=True)
@@ -160,7 +169,7 @@ class SequenceWriter:
         if not np.isfinite(stamp):
             raise SequenceError(f"{self.path}: scan {i}: stamp is {stamp}")
         stamp = float(f"{stamp:.9f}")  # the value stamps.txt will hold
-        if self._stamps and stamp <= self._stamps[-1]:
+        if self.strict_stamps and self._stamps and stamp <= self._stamps[-1]:
             raise SequenceError(f"{self.path}: scan {i}: stamp {stamp:.9f} is not after the previous "
                                 f"{self._stamps[-1]:.9f}; stamps must increase strictly")
         has_gt, has_labels = T_world_lidar is not None, labels is not None
@@ -182,8 +191,13 @@ class SequenceWriter:
         np.save(tmp / "scans" / _scan_name(i), scan, allow_pickle=False)
         self._has_gt, self._has_labels = has_gt, has_labels
         self._stamps.append(stamp)
+        self._true.append(stamp if true_stamp is None else float(f"{float(true_stamp):.9f}"))
         if has_gt:
             self._poses.append(T)
+
+    def set_faults(self, faults: dict) -> None:
+        """The fault record (``faults.yaml``: faults, counts, events); true stamps come from :meth:`add`."""
+        self._faults = dict(faults)
 
     def set_objects(self, objects: dict) -> None:
         """Set the object table ``{id: {name: str, class: static|dynamic|ground}}`` (objects.yaml)."""
@@ -199,7 +213,16 @@ class SequenceWriter:
         n = len(self._stamps)
         (tmp / "stamps.txt").write_text("".join(f"{t:.9f}\n" for t in self._stamps))
         if self._has_gt:
-            (tmp / "ground_truth.tum").write_text(format_tum(Trajectory(np.array(self._stamps), np.stack(self._poses))))
+            true = np.array(self._true)
+            if len(np.unique(true)) != len(true):
+                raise SequenceError(f"{self.path}: ground truth needs one true time per scan, but the true stamps "
+                                    f"repeat (give true_stamp to add() for scans whose recorded stamp is faulty)")
+            order = np.argsort(true, kind="stable")
+            (tmp / "ground_truth.tum").write_text(format_tum(Trajectory(true[order], np.stack(self._poses)[order])))
+        if self._faults is not None or self._true != self._stamps:
+            doc = dict(self._faults or {})
+            doc["true_stamps"] = [float(f"{t:.9f}") for t in self._true]
+            (tmp / "faults.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
         if self._objects is not None:
             (tmp / "objects.yaml").write_text(yaml.safe_dump({"objects": self._objects}, sort_keys=True))
         meta = {
@@ -211,6 +234,23 @@ class SequenceWriter:
             "has_ground_truth": bool(self._has_gt),
         }
         (tmp / "sequence.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+
+
+def _read_faults(path: Path, n: int) -> tuple[dict, np.ndarray]:
+    """(fault record, (n,) true stamps) of a ``faults.yaml``."""
+    doc = _load_yaml(path)
+    if not isinstance(doc, dict) or not isinstance(doc.get("true_stamps"), list):
+        raise FormatError(f"{path}: field 'true_stamps': expected a list of {n} stamps (s), one per scan")
+    try:
+        true = np.array(doc["true_stamps"], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise FormatError(f"{path}: field 'true_stamps': not all numbers") from None
+    if true.ndim != 1 or len(true) != n or not np.all(np.isfinite(true)):
+        raise FormatError(f"{path}: field 'true_stamps': expected {n} finite stamps (one per scan), "
+                          f"got {true.size}")
+    if len(np.unique(true)) != n:
+        raise FormatError(f"{path}: field 'true_stamps': stamps repeat (the true clock is strictly increasing)")
+    return doc, true
 
 
 def _load_yaml(path: Path):
@@ -287,7 +327,12 @@ class SequenceReader:
             raise FormatError(f"{stamps_path}: cannot read: {e}") from None
         values, lines = rows_from_text(text, str(stamps_path), 1, "t")
         self.stamps = values[:, 0].copy()
-        check_stamps(self.stamps, lines, str(stamps_path))
+        self.faults: dict | None = None
+        self.true_stamps = self.stamps
+        """(N,) s: when each scan was really taken (the recorded ``stamps`` unless ``faults.yaml`` says)."""
+        faults_path = self.path / "faults.yaml"
+        if faults_path.is_file():
+            self.faults, self.true_stamps = _read_faults(faults_path, len(self.stamps))
 
         scan_dir = self.path / "scans"
         files = sorted(p.name for p in scan_dir.glob("*.npy")) if scan_dir.is_dir() else []
@@ -313,9 +358,11 @@ class SequenceReader:
             if not gt_path.is_file():
                 raise SequenceError(f"{gt_path}: missing but sequence.yaml says has_ground_truth: true")
             gt = read_tum(gt_path)
-            if len(gt) != n or not np.allclose(gt.stamps, self.stamps, rtol=0, atol=_STAMP_ATOL):
-                raise SequenceError(f"{gt_path}: {len(gt)} poses whose stamps do not match the {n} stamps "
-                                    f"of stamps.txt (one pose per scan stamp expected)")
+            timing = np.sort(self.true_stamps)
+            if len(gt) != n or not np.allclose(gt.stamps, timing, rtol=0, atol=_STAMP_ATOL):
+                what = "true_stamps of faults.yaml" if self.faults is not None else "stamps of stamps.txt"
+                raise SequenceError(f"{gt_path}: {len(gt)} poses whose stamps do not match the {n} {what} "
+                                    f"(one pose per scan stamp expected)")
             self.ground_truth = gt
         elif gt_path.exists():
             raise SequenceError(f"{gt_path}: present but sequence.yaml says has_ground_truth: false")
@@ -330,6 +377,15 @@ class SequenceReader:
 
     def __len__(self) -> int:
         return len(self.stamps)
+
+    def true_poses(self) -> np.ndarray | None:
+        """(N, 4, 4) true T_world_lidar of every scan in file order (at ``true_stamps``), or None."""
+        gt = self.ground_truth
+        if gt is None:
+            return None
+        if self.faults is None:
+            return gt.poses
+        return gt.poses[np.searchsorted(gt.stamps, self.true_stamps - _STAMP_ATOL)]
 
     def _index(self, i) -> int:
         i = int(i)

@@ -17,9 +17,10 @@ __all__ = ["ScanSource", "nonfinite_allowed", "poses_at"]
 
 @runtime_checkable
 class ScanSource(Protocol):
-    """Scans by index, in time order.
+    """Scans by index, in arrival order.
 
-    ``stamps``: (N,) float64 seconds, strictly increasing, one per scan.
+    ``stamps``: (N,) float64 seconds, one per scan, as recorded: increasing, except on a clock fault (repeats,
+    backward steps, late scans), which the SLAM's ingest (:mod:`legosm.ingest`) orders, drops and counts.
     ``sensor``: the LiDAR geometry, or None when the source does not know it.
     ``ground_truth``: T_world_lidar as a Trajectory, or None.
     ``source[i]`` returns a Scan (:data:`legosm.types.SCAN_DTYPE`), lidar frame.

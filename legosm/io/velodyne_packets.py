@@ -25,7 +25,7 @@ import velodyne_decoder as vd
 
 from legosm.errors import ConfigError, FormatError, SequenceError
 from legosm.sensors import SensorSpec, sensor_preset
-from legosm.types import SCAN_DTYPE, first_unordered, validate_scan
+from legosm.types import SCAN_DTYPE, validate_scan
 
 __all__ = ["PcapSource", "is_pcap", "scan_from_decoded", "scan_from_packets", "new_scan_decoder",
            "sensor_for_model", "register_velodyne_types", "VELODYNE_SCAN"]
@@ -202,10 +202,7 @@ class PcapSource:
         self.ground_truth = None
         self._scans = scans
         self.stamps = np.array(stamps, dtype=np.float64)
-        i = first_unordered(self.stamps)
-        if i is not None:
-            raise SequenceError(f"{self.path}: scan {i} starts at {self.stamps[i]:.6f} s, not after scan {i - 1} "
-                                f"({self.stamps[i - 1]:.6f} s): capture out of time order")
+        # Stamps that repeat or go backwards (a clock fault) are kept: the SLAM's ingest orders them.
 
     def __len__(self) -> int:
         return len(self._scans)

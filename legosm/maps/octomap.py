@@ -58,19 +58,20 @@ POINT_DROP, POINT_GROUND, POINT_OBSTACLE = 0, 1, 2
 
 
 def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConfig(), progress=None,
-                  keep_log_odds: bool = True, world: np.ndarray | None = None) -> "OctoMap":
+                  keep_log_odds: bool = True, world: np.ndarray | None = None,
+                  short: np.ndarray | None = None) -> "OctoMap":
     """The :class:`OctoMap` of the map keyframes; ``label`` (N,) is POINT_* per stored point.
 
     ``progress(k, K)`` is called after every keyframe when given. ``keep_log_odds`` False frees the voxel
     log-odds once the pruned tree is made (``OctoMap.log_odds`` is then unavailable). ``world``: the stored
-    points in the world frame when the caller has them (``keyframes.world_points()``).
+    points in the world frame when the caller has them (``keyframes.world_points()``); ``short``: their grazing
+    stops when already computed (:func:`grazing_stops`).
     """
     world = keyframes.world_points() if world is None else world
     origins = keyframes.origins
     res = float(cfg.resolution_m)
     vox = _voxels_for(world, origins, cfg)
-    short = None
-    if cfg.clearing and cfg.grazing_margin_m > 0:
+    if short is None and cfg.clearing and cfg.grazing_margin_m > 0:
         short = grazing_stops(world, keyframes, label != POINT_DROP, cfg)
     to_miss = np.float32(_logit(cfg.prob_miss) - _logit(cfg.prob_hit))  # as pyoctomap's updateNodes casts it
     for k in range(len(keyframes)):
@@ -101,6 +102,43 @@ def build_octomap(keyframes, label: np.ndarray, cfg: OctoMapConfig = OctoMapConf
     return OctoMap(vox if keep_log_odds else None, pruned, res)
 
 
+def see_through_points(world: np.ndarray, keyframes, use: np.ndarray, short: np.ndarray | None,
+                       cfg: OctoMapConfig, surface: np.ndarray | None = None) -> np.ndarray:
+    """(N,) bool: stored points (``use``) whose ray from their keyframe's origin crossed, between
+    ``see_through_depth_m`` and ``max(see_through_margin_m, grazing stop)`` before the endpoint, a voxel holding
+    the endpoints of at least ``see_through_views`` keyframes: returns seen through a surface of the map, as a
+    wet wall's multipath phantoms are (:class:`legosm.config.OctoMapConfig`). Views, not log-odds: a wall
+    voxel's log-odds swing with the +-2 cm range noise (the returns of one sweep fall in it or in the voxel behind),
+    its count of keyframes that saw something there does not. ``surface`` (default ``use``): the points whose
+    voxels count as surfaces."""
+    out = np.zeros(len(world), dtype=bool)
+    res = float(cfg.resolution_m)
+    # Voxels holding endpoints of >= see_through_views keyframes. Not grown by a voxel: rays to the far floor run
+    # within a voxel of it for metres, and a grown floor flagged 40 % of a clean corridor's points.
+    surface = use if surface is None else surface
+    packed = [_pack(_unique_rows(np.floor(world[a:b][surface[a:b]] / res).astype(np.int64)))
+              for a, b in zip(keyframes.offsets[:-1], keyframes.offsets[1:])]
+    u, n = np.unique(np.concatenate(packed) if packed else np.zeros(0, np.int64), return_counts=True)
+    surf = _unpack(u[n >= cfg.see_through_views])
+    if not len(surf):
+        return out
+    solid = _voxels_for(world, keyframes.origins, cfg, hit=1.0, miss=0.0, clamp=(0.0, 1.0))
+    solid.update(surf + TREE_MAX_KEY, 1.0)
+    thr = 0.5
+    origins = keyframes.origins
+    for k in range(len(keyframes)):
+        a, b = keyframes.offsets[k], keyframes.offsets[k + 1]
+        sel = np.flatnonzero(use[a:b]) + a
+        if not len(sel):
+            continue
+        r = np.linalg.norm(world[sel] - origins[k], axis=1)
+        stop = np.full(len(sel), cfg.see_through_margin_m) if short is None else np.maximum(short[sel],
+                                                                                         cfg.see_through_margin_m)
+        out[sel] = solid.occupied_along(world[sel], origins[k], np.maximum(r - cfg.see_through_depth_m, 0.3),
+                                        r - stop, thr)
+    return out
+
+
 def grazing_stops(world: np.ndarray, keyframes, use: np.ndarray, cfg: OctoMapConfig) -> np.ndarray:
     """(N,) metres before its endpoint at which each stored point's ray stops clearing: ``grazing_margin_m`` /
     sin(incidence), the stretch over which the ray runs within the margin of the surface it ends on (surface
@@ -129,7 +167,8 @@ def grazing_stops(world: np.ndarray, keyframes, use: np.ndarray, cfg: OctoMapCon
     return out
 
 
-def _voxels_for(world: np.ndarray, origins: np.ndarray, cfg: OctoMapConfig) -> VoxelLogOdds:
+def _voxels_for(world: np.ndarray, origins: np.ndarray, cfg: OctoMapConfig, hit: float | None = None,
+                miss: float | None = None, clamp: tuple[float, float] | None = None) -> VoxelLogOdds:
     """An empty :class:`VoxelLogOdds` whose key box holds every ray and endpoint of ``world`` from ``origins``,
     with OctoMap's float32 log-odds of ``cfg``. The box is that of all the points (dropped ones too: a box is
     only an allocation bound) from their coordinate extremes, so no per-point key array is made."""
@@ -141,6 +180,8 @@ def _voxels_for(world: np.ndarray, origins: np.ndarray, cfg: OctoMapConfig) -> V
     # floor is monotonic: the keys of the extremes bound every point's key (float32 as OctoMap, float64 as numpy)
     keys = np.concatenate([octomap_keys(ext, res), np.floor(ext / res).astype(np.int64) + TREE_MAX_KEY])
     lo, hi = keys.min(axis=0) - 1, keys.max(axis=0) + 1
+    if hit is not None:  # a plain counter (see_through_points)
+        return VoxelLogOdds(res, lo, hi, hit, miss, clamp[0], clamp[1])
     return VoxelLogOdds(res, lo, hi, f32(cfg.prob_hit), f32(cfg.prob_miss), f32(cfg.clamping_min),
                         f32(cfg.clamping_max))
 
@@ -165,6 +206,16 @@ class OctoMap:
         if self.voxels is None:
             raise ValueError("this OctoMap was built with keep_log_odds=False")
         return self.voxels.log_odds(xyz)
+
+
+def _pack(keys: np.ndarray) -> np.ndarray:
+    """int64 codes of int (N, 3) voxel indices (|index| < 2**19), as :func:`_unique_rows` packs them."""
+    b = keys.astype(np.int64) + (1 << 20)
+    return (b[:, 0] << 42) | (b[:, 1] << 21) | b[:, 2]
+
+
+def _unpack(u: np.ndarray) -> np.ndarray:
+    return np.stack([(u >> 42) & 0x1FFFFF, (u >> 21) & 0x1FFFFF, u & 0x1FFFFF], axis=1) - (1 << 20)
 
 
 def _unique_rows(keys: np.ndarray) -> np.ndarray:

@@ -7,7 +7,9 @@
 2. GPF on those voxels, piecewise along the keyframe route: ground / non-ground, then the drivable floor
    (:mod:`legosm.maps.drivable_floor`: the tops of wheel stops and kerbs are not floor);
 3. SOR (k, eps) on the non-ground voxels;
-4. OctoMap: keyframes inserted from their sensor origins (obstacle endpoints, clearing rays);
+4. OctoMap: keyframes inserted from their sensor origins (obstacle endpoints, clearing rays); points seen
+   through the map's own surfaces (multipath phantoms behind wet walls) are dropped and the OctoMap rebuilt
+   without them (``octomap.see_through``);
 5. the 2-D grid: occupied / free leaves in the height band above the local floor.
 
 Each stored point takes the label of its map voxel. ``write_map_products`` writes
@@ -29,7 +31,16 @@ from legosm.io.pcd import write_pcd
 from legosm.maps.drivable_floor import drivable_ground
 from legosm.maps.grid import FloorMap, band_boxes, floor_map, project_grid
 from legosm.maps.ground_plane import fit_ground
-from legosm.maps.octomap import POINT_DROP, POINT_GROUND, POINT_OBSTACLE, build_octomap, octree_leaves, serialise_bt
+from legosm.maps.octomap import (
+    POINT_DROP,
+    POINT_GROUND,
+    POINT_OBSTACLE,
+    build_octomap,
+    grazing_stops,
+    octree_leaves,
+    see_through_points,
+    serialise_bt,
+)
 from legosm.maps.outliers import sor_inliers
 from legosm.maps.pointcloud import MapKeyframes, global_map
 
@@ -52,6 +63,8 @@ class MapProducts:
     floor: FloorMap
     grid: OccupancyGrid
     timing_s: dict = field(default_factory=dict)
+    see_through_points: int = 0
+    """Stored points dropped as seen through the map's surfaces (``octomap.see_through``)."""
 
     @property
     def obstacle_xyz(self) -> np.ndarray:
@@ -60,7 +73,7 @@ class MapProducts:
     def summary(self) -> dict:
         return {"map_points": int(len(self.map_xyz)), "ground_points": int(self.ground.sum()),
                 "obstacle_points": int(self.kept.sum()),
-                "sor_removed": int((~self.ground & ~self.kept).sum()),
+                "sor_removed": int((~self.ground & ~self.kept).sum()), "see_through_points": self.see_through_points,
                 "octree_leaves": int(self.tree.getNumLeafNodes()), **self.grid.counts(),
                 "timing_s": {k: round(v, 3) for k, v in self.timing_s.items()}}
 
@@ -97,11 +110,27 @@ def build_map_products(keyframes: MapKeyframes, cfg: MapsConfig = MapsConfig(), 
     tm["ground+outliers"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    oc = cfg.octomap
     vox_label = np.full(len(gm.xyz), POINT_DROP, dtype=np.int8)
     vox_label[ground] = POINT_GROUND
     vox_label[kept] = POINT_OBSTACLE
-    tree = build_octomap(keyframes, vox_label[gm.point_voxel], cfg.octomap, progress, keep_log_odds=False,
-                         world=world)
+    label = vox_label[gm.point_voxel]
+    short = grazing_stops(world, keyframes, label != POINT_DROP, oc) if oc.clearing and oc.grazing_margin_m > 0 \
+        else None
+    n_phantom = 0
+    if oc.see_through:
+        phantom = see_through_points(world, keyframes, label != POINT_DROP, short, oc)
+        n_phantom = int(phantom.sum())
+        if n_phantom:
+            # A map voxel most of whose points were seen through a surface is a phantom: out of the map products.
+            n_vox = np.bincount(gm.point_voxel, minlength=len(gm.xyz))
+            n_ph = np.bincount(gm.point_voxel[phantom], minlength=len(gm.xyz))
+            gone = 2 * n_ph > n_vox
+            ground, kept = ground & ~gone, kept & ~gone
+            label = np.where(phantom | gone[gm.point_voxel], POINT_DROP, label).astype(np.int8)
+    tm["see_through"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    tree = build_octomap(keyframes, label, oc, progress, keep_log_odds=False, world=world, short=short)
     bt = serialise_bt(tree)  # maximum-likelihood and pruned, as OctoMap writes it: the grid reads that tree
     tm["octomap"] = time.perf_counter() - t0
 
@@ -110,7 +139,7 @@ def build_map_products(keyframes: MapKeyframes, cfg: MapsConfig = MapsConfig(), 
     leaves = octree_leaves(tree, boxes=band_boxes(floor, cfg.grid.band_m))
     grid = project_grid(leaves, floor, cfg.grid.band_m)
     tm["grid"] = time.perf_counter() - t0
-    return MapProducts(keyframes, gm.xyz, ground, kept, tree, bt, floor, grid, tm)
+    return MapProducts(keyframes, gm.xyz, ground, kept, tree, bt, floor, grid, tm, see_through_points=n_phantom)
 
 
 def write_map_products(products: MapProducts, out: str | Path) -> dict[str, int]:

@@ -218,6 +218,40 @@ def _lookup(keys, kmin, bidx, cells, out):  # pragma: no cover - compiled
             out[i] = cells[b, o, 0]
 
 
+@numba.njit(cache=True, nogil=True)
+def _occupied_along(pts, origin, near, far, step, thr, rfac, kmin, bidx, cells, out):  # pragma: no cover
+    """out[i] = True when the ray from ``origin`` to ``pts[i]`` passes, between ``near[i]`` and ``far[i]`` metres
+    from the origin (sampled every ``step``), through a voxel whose log-odds exceed ``thr``."""
+    n0, n1, n2 = bidx.shape[0], bidx.shape[1], bidx.shape[2]
+    ox, oy, oz = np.float64(origin[0]), np.float64(origin[1]), np.float64(origin[2])
+    for i in range(pts.shape[0]):
+        dx, dy, dz = pts[i, 0] - ox, pts[i, 1] - oy, pts[i, 2] - oz
+        r = np.sqrt(dx * dx + dy * dy + dz * dz)
+        if r <= 0.0 or far[i] <= near[i]:
+            continue
+        ux, uy, uz = dx / r, dy / r, dz / r
+        t = far[i]
+        last = (-1, -1, -1)
+        while t >= near[i]:
+            kx = np.int64(np.floor(rfac * (ox + ux * t))) + TREE_MAX_KEY
+            ky = np.int64(np.floor(rfac * (oy + uy * t))) + TREE_MAX_KEY
+            kz = np.int64(np.floor(rfac * (oz + uz * t))) + TREE_MAX_KEY
+            t -= step
+            if (kx, ky, kz) == last:
+                continue
+            last = (kx, ky, kz)
+            bx, by, bz = (kx - kmin[0]) >> 3, (ky - kmin[1]) >> 3, (kz - kmin[2]) >> 3
+            if bx < 0 or by < 0 or bz < 0 or bx >= n0 or by >= n1 or bz >= n2:
+                continue
+            b = bidx[bx, by, bz]
+            if b < 0:
+                continue
+            o = voxel_offset(kx, ky, kz)
+            if cells[b, o, 1] != 0 and cells[b, o, 0] > thr:
+                out[i] = True
+                break
+
+
 class VoxelLogOdds:
     """Sparse voxel log-odds over a fixed key box (OctoMap keys ``lo`` .. ``hi`` inclusive, (3,) int64).
 
@@ -300,6 +334,20 @@ class VoxelLogOdds:
         out = np.full(len(keys), np.nan, dtype=np.float32)
         if len(keys) and len(self.cells):
             _lookup(np.ascontiguousarray(keys, dtype=np.int64), self.kmin, self.bidx, self.cells, out)
+        return out
+
+    def occupied_along(self, points: np.ndarray, origin: np.ndarray, near: np.ndarray, far: np.ndarray,
+                       log_odds_min: float, step: float | None = None) -> np.ndarray:
+        """(N,) bool: the ray from ``origin`` to each of ``points`` (world, metres) passes, between ``near`` and
+        ``far`` metres from the origin (N,), through a voxel of log-odds above ``log_odds_min`` (sampled every
+        ``step``, default half a voxel)."""
+        pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        out = np.zeros(len(pts), dtype=np.bool_)
+        if len(pts) and len(self.cells):
+            _occupied_along(pts, np.asarray(origin, dtype=np.float64).reshape(3),
+                            np.ascontiguousarray(near, dtype=np.float64), np.ascontiguousarray(far, dtype=np.float64),
+                            float(step if step is not None else 0.5 * self.resolution), float(log_odds_min),
+                            self.rfac, self.kmin, self.bidx, self.cells, out)
         return out
 
     @property

@@ -539,16 +539,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    from legosm import signals
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    signals.install()
     try:
         return args.func(args)
     except LegosmError as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+    except OSError as exc:  # permission denied, disk full, ...: still one line, no traceback
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt as exc:
+        print(signals.message(PROG, exc, "run the same command again to start over (`paper` reuses the runs it "
+                                         "finished)"), file=sys.stderr)
+        return signals.exit_code(exc)
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 if __name__ == "__main__":

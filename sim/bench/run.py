@@ -148,43 +148,87 @@ def check_expect(expect: dict, runs: list[dict]) -> list[Check]:
 
 # --- scoring ------------------------------------------------------------------------------------------------------
 
-def _loop_metrics(loops_csv: Path, gt) -> tuple[dict, np.ndarray, object]:
+def _loop_metrics(loops_csv: Path, gt, rows_of_scan: np.ndarray, true_stamps: np.ndarray
+                  ) -> tuple[dict, np.ndarray, object]:
+    """Loops scored against ``gt`` (one pose per trajectory row); ``rows_of_scan`` maps the source scan indices
+    of loops.csv to rows, ``true_stamps`` (per row) time the truth loop pairs."""
+    from dataclasses import replace
+
     from legosm.io.loops import read_loops_csv
     from legosm.metrics.loops import score_loops
 
     loops = read_loops_csv(loops_csv)
-    pairs = true_loop_pairs(gt.stamps, gt.positions_xyz)
+    loops = replace(loops, query_scan=rows_of_scan[loops.query_scan], match_scan=rows_of_scan[loops.match_scan])
+    pairs = true_loop_pairs(true_stamps, gt.positions_xyz)
     score = score_loops(loops, gt, pairs.query_scans)
     return score.as_dict(), score.per_loop_true, (loops, pairs)
+
+
+def truth_of_run(seq, slam_result):
+    """(truth per trajectory row at the SLAM's stamps, true stamps per row, row of each source scan (-1: not
+    processed)). Without faults that is the sequence's ground truth; with them every row takes the true pose of
+    the source scan it came from (the ingest may have reordered, dropped or rebased scans)."""
+    from legosm.types import Trajectory
+
+    est = slam_result.trajectory
+    idx = slam_result.source_index
+    if idx is None:
+        idx = np.arange(len(est))
+    rows = np.full(len(seq), -1, dtype=np.int64)
+    rows[idx] = np.arange(len(idx))
+    return Trajectory(est.stamps, seq.true_poses()[idx]), np.asarray(seq.true_stamps)[idx], rows
 
 
 def run_metrics(seq, slam_result, out: Path, sim_summary=None, truth=None) -> tuple[dict, dict]:
     """(metrics.json dict, artefacts for the figures) of a finished SLAM run on a simulated sequence."""
     from legosm.metrics.trajectory import ate, trajectory_metrics
 
-    gt, est = seq.ground_truth, slam_result.trajectory
-    if gt is None:
+    est = slam_result.trajectory
+    if seq.ground_truth is None:
         raise LegosmError(f"{seq.path}: the sequence has no ground_truth.tum: a bench run needs truth")
+    gt, true_stamps, rows = truth_of_run(seq, slam_result)
     m: dict = {"alignment": ALIGNMENT_NOTE}
     m.update(trajectory_metrics(gt, est))
     m["odometry_ate_rmse_m"] = ate(gt, slam_result.odometry).rmse
     L = gt.path_length()
     m["odometry_length_error_pct"] = 100.0 * abs(slam_result.odometry.path_length() - L) / L if L > 0 else None
-    loop_m, loop_true, (loops, pairs) = _loop_metrics(out / "loops.csv", gt)
+    loop_m, loop_true, (loops, pairs) = _loop_metrics(out / "loops.csv", gt, rows, true_stamps)
     m.update(loop_m)
     m["truth_loop_pairs"] = len(pairs)
     m["scans"] = len(seq)
     m["scans_per_s"] = float(slam_result.timing.get("scans_per_s", 0.0))
     m["sim_realtime_factor"] = float(sim_summary.realtime_factor) if sim_summary is not None else None
-    art = {"loops": loops, "loop_true": loop_true, "pairs": pairs}
-    m.update(_map_metrics(seq, slam_result, out, truth, art))
+    art = {"loops": loops, "loop_true": loop_true, "pairs": pairs, "gt": gt}
+    m.update(fault_metrics(seq, slam_result))
+    m.update(_map_metrics(seq, slam_result, out, truth, art, gt))
     return m, art
+
+
+def fault_metrics(seq, slam_result) -> dict:
+    """The ``faults`` section: what the sequence's faults did (``faults.yaml``) and what the SLAM counted."""
+    c = slam_result.counters
+    counts = (seq.faults or {}).get("counts", {})
+    m = {k: None for k in section_keys("faults")}
+    m.update({"fault_scans_lost": int(counts.get("drop", 0) + counts.get("drop_burst", 0)),
+              "fault_bumps": len((seq.faults or {}).get("faults", {}).get("bumps", [])),
+              "ingest_reordered": c.get("ingest_reordered", 0),
+              "ingest_dropped": sum(c.get(f"ingest_dropped_{k}", 0) for k in ("late", "duplicate", "bad_stamp")),
+              "ingest_clock_resets": c.get("ingest_clock_resets", 0), "stamp_gaps": c.get("ingest_stamp_gaps", 0),
+              "stamp_jitter_ms_p95": c.get("ingest_stamp_jitter_ms_p95", 0.0),
+              "scans_skipped": c.get("skipped_scans", 0), "gap_s": c.get("gap_s", 0.0),
+              "sectors_missing": c.get("sectors_missing", 0), "despeckled_points": c.get("despeckled_points", 0),
+              "despiked_points": c.get("despiked_points", 0),
+              "relocalised": c.get("relocalised", 0), "relocalise_failed": c.get("relocalise_failed", 0),
+              "relocalise_search_won": c.get("relocalise_search_won", 0),
+              "bumps_detected": c.get("bumps_detected", 0)})
+    m["fault_events"] = counts
+    return m
 
 
 _MAP_KEYS = tuple(section_keys("map"))
 
 
-def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
+def _map_metrics(seq, slam_result, out: Path, truth, art: dict, gt) -> dict:
 
     m = {k: None for k in _MAP_KEYS}
     m.update({f"{k}_as_built": None for k in _MAP_KEYS})
@@ -203,7 +247,7 @@ def _map_metrics(seq, slam_result, out: Path, truth, art: dict) -> dict:
                           slam_result.config.projection.min_range_m)
     art["truth"] = truth
     t0 = time.perf_counter()
-    aligned = aligned_products(products.keyframes, slam_result.trajectory, seq.ground_truth, cfg)
+    aligned = aligned_products(products.keyframes, slam_result.trajectory, gt, cfg)
     s = score_maps(aligned, truth, cfg.grid.band_m)
     built = score_maps(products, truth, cfg.grid.band_m)
     m.update({k: s[k] for k in _MAP_KEYS})
@@ -345,7 +389,8 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
                                          "seed": sc.seed})
             _move_up(tmp / "slam", tmp)
         with phase("truth"):
-            write_tum(tmp / "ground_truth.tum", gt)
+            gt_run = truth_of_run(seq, res)[0]
+            write_tum(tmp / "ground_truth.tum", gt_run)
             truth = None
             if res.maps is not None:
 
@@ -358,6 +403,9 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
             atomic_write_text(tmp / "truth_loops.csv", art["pairs"].to_csv())
             metrics.update({"scenario": sc.name, "world": sc.world, "seed": sc.seed,
                             "sim_seconds": summary.sim_seconds, "loop_method": sc.slam.loop_method})
+        if sc.faults.active:
+            with phase("clean twin"):
+                metrics.update(clean_twin_metrics(sc, tmp / "clean", cfg, metrics["ate_rmse_m"]))
         with phase("nav"):
             metrics.update(nav_metrics(tmp, sc.seed))
         peer_rows = {}
@@ -373,7 +421,7 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
         if peer_rows:
             metrics["peers"] = peer_rows
         with phase("figures"):
-            figures = _figures(tmp, gt, res, art)
+            figures = _figures(tmp, art["gt"], res, art)
         if rerun:
 
             with phase("rerun"):
@@ -389,6 +437,32 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
         atomic_write_text(tmp / "report.md", report_md(sc, metrics, checks, figures))
     result = BenchResult(out=out, metrics=metrics, checks=checks)
     return result
+
+
+def clean_twin_metrics(sc, out: Path, cfg, ate_rmse_m: float) -> dict:
+    """``clean_ate_rmse_m`` and ``ate_vs_clean``: the same scenario and seed without its faults, simulated and
+    run (no map products) in ``out``, which keeps its trajectory and metrics (the twin's scans are removed)."""
+    import shutil
+
+    from legosm.io.sequence import SequenceReader
+    from legosm.io.tum import write_tum
+    from legosm.metrics.trajectory import ate
+    from legosm.runner import run_slam
+    from sim.sensor.faults import Faults
+
+    clean = sc.model_copy(update={"faults": Faults()})
+    out.mkdir(parents=True, exist_ok=True)
+    simulate(clean, out / "sequence", progress=False)
+    seq = SequenceReader(out / "sequence")
+    res = run_slam(seq, None, cfg.with_overrides({"maps": {"enabled": False}}), progress=False,
+                   initial_pose=seq.ground_truth.poses[0])
+    gt = truth_of_run(seq, res)[0]
+    rmse = ate(gt, res.trajectory).rmse
+    write_tum(out / "trajectory.tum", res.trajectory)
+    write_tum(out / "ground_truth.tum", gt)
+    shutil.rmtree(out / "sequence")
+    ratio = ate_rmse_m / rmse if rmse > 0 else None
+    return {"clean_ate_rmse_m": rmse, "ate_vs_clean": ratio}
 
 
 def _figures(out: Path, gt, res, art: dict) -> list[str]:

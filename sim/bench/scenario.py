@@ -1,7 +1,7 @@
 """Scenario files (``scenarios/*.yaml``): the strict schema and its loader.
 
 A scenario names a world, a seed, a duration, the robot's route, the LiDAR model
-and its imperfections, the pedestrians, the SLAM loop-closure method and the pass
+and its imperfections, the pedestrians, the sensor faults, the SLAM loop-closure method and the pass
 thresholds on ``metrics.json`` keys (ARCHITECTURE.md §6, §7).
 
 Every model forbids unknown keys and is frozen, at every level; cross-field
@@ -46,6 +46,7 @@ from legosm.strict_yaml import kind as _kind
 from legosm.strict_yaml import num as _num
 from legosm.strict_yaml import show as _show
 from sim.physics import world as _world
+from sim.sensor.faults import Faults
 from sim.sensor.lidar import LidarImperfections
 
 __all__ = [
@@ -265,6 +266,8 @@ class Scenario(_Strict):
     lidar: ScenarioLidar = ScenarioLidar()
     pedestrians: tuple[PedestrianGroup, ...] = ()
     slam: SlamConfig = SlamConfig()
+    faults: Faults = Faults()
+    """Sensor and system faults injected into the run (:mod:`sim.sensor.faults`); none by default."""
     expect: dict[MetricKey, Threshold] = Field(default_factory=dict)
 
     _source_file: Path | None = PrivateAttr(default=None)

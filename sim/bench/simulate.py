@@ -59,7 +59,9 @@ class Simulation:
         self.seed = int(scenario.seed if seed is None else seed)
         self.duration_s = float(scenario.duration_s if duration_s is None else duration_s)
         ss = np.random.SeedSequence(self.seed)
-        lidar_ss, ped_ss = ss.spawn(2)
+        lidar_ss, ped_ss, fault_ss = ss.spawn(3)  # spawn keys (0,), (1,): the same streams as spawn(2)
+        self.faults = scenario.faults
+        self._fault_rng = np.random.default_rng(fault_ss)
         world_ref = scenario.world_path if scenario.world_path is not None else scenario.world
         desc = load_world(world_ref, seed=self.seed)
         people = expand_pedestrians(scenario.pedestrians, np.random.default_rng(ped_ss))
@@ -101,6 +103,15 @@ class Simulation:
                            self.world.geom_object, self.world.geom_reflectivity)
         self.physics_steps = 0
         self._stopped_since = None
+        self._t0 = None  # start of the recording (sim time)
+        self._bumps = [(b.at_s, b.lateral_m, b.duration_s) for b in self.faults.bumps]
+        self._bump_dir = {}
+        self.injector = None
+        if self.faults.active:
+            from sim.sensor.faults import FaultInjector
+
+            static = [oid for oid, o in self.world.objects.items() if o["class"] != "dynamic"]
+            self.injector = FaultInjector(self.faults, self.lidar_config.sensor, self._fault_rng, static)
 
     # -- physics
     def _step(self):
@@ -115,10 +126,34 @@ class Simulation:
             d.qvel[:] = 0.0
         else:
             step_driven(m, d, self.crawler, self.controller, self.physics_steps)
+        if self._bumps and self._t0 is not None:
+            self._apply_bumps()
         self.physics_steps += 1
         if self.pedestrians is not None:
             self.pedestrians.update(d.time)
         mujoco.mj_kinematics(m, d)
+
+    def _root_qpos(self) -> int:
+        root = self.crawler.root_body_id
+        return int(self.model.jnt_qposadr[self.model.body_jntadr[root]])
+
+    def _apply_bumps(self):
+        """Slide the robot sideways during each bump's window (:class:`sim.sensor.faults.Bump`), unseen by any
+        motion model: the free joint's position moves ``lateral_m / duration_s`` per second along the robot's
+        left axis at the bump's start, with the contacts and tracks still acting."""
+        d, m = self.data, self.model
+        t = d.time - self._t0
+        adr = self._root_qpos()
+        for k, (at, lat, dur) in enumerate(self._bumps):
+            if at <= t < at + dur:
+                if k not in self._bump_dir:
+                    w, x, y, z = d.qpos[adr + 3:adr + 7]
+                    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+                    self._bump_dir[k] = np.array([-np.sin(yaw), np.cos(yaw)])
+                step = lat * min(m.opt.timestep, at + dur - t) / dur
+                d.qpos[adr:adr + 2] += step * self._bump_dir[k]
+                if self.rig is not None:
+                    self.rig.shift(step * self._bump_dir[k])
 
     def warmup(self, seconds: float = WARMUP_S):
         """Let the robot settle on the ground with the tracks stopped."""
@@ -176,6 +211,7 @@ class Simulation:
         """
         self.warmup()
         t0 = self.data.time
+        self._t0 = t0
         if self.rig is not None:
             self._rig_t0 = t0
         n = 0
@@ -222,12 +258,27 @@ def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: 
     bar = ProgressBar("simulate", sim.duration_s, enabled=progress, count="{task.completed:.1f}/{task.total:.0f} s",
                       fields="{task.fields[scans]} scans", scans=0)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with SequenceWriter(out, sim.lidar_config.sensor, source=source, overwrite=overwrite) as writer:
+    inj = sim.injector
+    if inj is not None:
+        source["faults"] = sim.faults.families
+    with SequenceWriter(out, sim.lidar_config.sensor, source=source, overwrite=overwrite,
+                        strict_stamps=inj is None) as writer:
         writer.set_objects(sim.world.objects)
         last = [_time.perf_counter()]
+        poses: dict[float, np.ndarray] = {}
+
+        def write(items):
+            for scan, labels, recorded, true in items:
+                writer.add(scan, recorded, T_world_lidar=poses.pop(true), labels=labels, true_stamp=true)
 
         def on_sweep(res: SweepResult, s: Simulation):
-            writer.add(res.scan, res.stamp, T_world_lidar=res.T_world_lidar, labels=res.labels)
+            if inj is None:
+                writer.add(res.scan, res.stamp, T_world_lidar=res.T_world_lidar, labels=res.labels)
+            else:
+                poses[res.stamp] = res.T_world_lidar
+                write(inj.apply(res.scan, res.labels, res.stamp, res.stamp - s._t0, res.column_pos, res.column_rot))
+                for t in [t for t in poses if t < res.stamp - 1.0]:  # lost scans' poses
+                    poses.pop(t)
             now = _time.perf_counter()
             wall_ms.append((now - last[0]) * 1e3)
             last[0] = now
@@ -235,6 +286,9 @@ def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: 
 
         with bar:
             n, sim_s = sim.run(on_sweep)
+        if inj is not None:
+            write(inj.flush())
+            writer.set_faults(inj.log.as_dict())
     if rosbag is not None:
         from legosm.io.rosbag import write_rosbag
         from legosm.io.sequence import SequenceReader

@@ -96,13 +96,17 @@ class RigMotion:
     def done(self, t: float) -> bool:
         return t >= self.duration_s
 
+    def shift(self, dxy) -> None:
+        """Move the rest of the run sideways by ``dxy`` (m, world frame): a bump (:mod:`sim.sensor.faults`)."""
+        self.offset = getattr(self, "offset", np.zeros(2)) + np.asarray(dxy, dtype=np.float64)
+
     def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(position (3,), quaternion wxyz (4,)) of the ground frame at time ``t`` (clamped to the run)."""
         t = min(max(float(t), 0.0), self.duration_s)
         i = int(np.searchsorted(self.t, t, side="right")) - 1
         i = min(max(i, 0), len(self.t) - 2)
         u = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
-        x, y = (1.0 - u) * self.xy[i] + u * self.xy[i + 1]
+        x, y = (1.0 - u) * self.xy[i] + u * self.xy[i + 1] + getattr(self, "offset", 0.0)
         z = (1.0 - u) * self.z[i] + u * self.z[i + 1]
         yaw = (1.0 - u) * self.heading[i] + u * self.heading[i + 1]
         a = self.vibration_rad

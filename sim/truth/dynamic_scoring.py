@@ -57,7 +57,7 @@ def map_point_labels(sequence, keyframes, reference: float = 0.5, only=None) -> 
         p = np.column_stack([scan["x"], scan["y"], scan["z"]]).astype(np.float64)
         ok = np.isfinite(p).all(axis=1)
         p, lab = p[ok], lab[ok]
-        t0 = float(sequence.stamps[si])
+        t0 = float(sequence.true_stamps[si])
         T = interpolate_poses(gt.stamps, gt.poses, t0 + scan["time"][ok].astype(np.float64))
         T_ref = interpolate_poses(gt.stamps, gt.poses, np.array([t0 + reference * period]))[0]
         w = np.einsum("nij,nj->ni", T[:, :3, :3], p) + T[:, :3, 3]

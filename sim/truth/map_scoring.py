@@ -67,7 +67,7 @@ def pedestrian_cells(sequence, grid: OccupancyGrid) -> np.ndarray:
         if not sel.any():
             continue
         scan = seq[i][sel]
-        T = interpolate_poses(gt.stamps, gt.poses, float(seq.stamps[i]) + scan["time"].astype(np.float64))
+        T = interpolate_poses(gt.stamps, gt.poses, float(seq.true_stamps[i]) + scan["time"].astype(np.float64))
         p = np.column_stack([scan["x"], scan["y"], scan["z"]]).astype(np.float64)
         xy = (np.einsum("nij,nj->ni", T[:, :3, :3], p) + T[:, :3, 3])[:, :2]
         ij = grid.world_to_cell(xy)
@@ -132,7 +132,9 @@ def map_truth(sequence, band_m, resolution_m: float, keyframes=None, max_range_m
     boxes = object_boxes(world)
     visible = None
     if keyframes is not None and sequence.ground_truth is not None:
-        poses = column_poses(sequence.ground_truth, keyframes.stamp, sequence.sensor)
+        # The keyframes' stamps are the SLAM's; the truth is timed by when the scan was really taken.
+        true_t = np.asarray(sequence.true_stamps)[keyframes.scan_index]
+        poses = column_poses(sequence.ground_truth, true_t, sequence.sensor)
         if min_range_m is None:
             from legosm.config import ProjectionConfig
 

@@ -46,7 +46,7 @@ def test_cell_lookup_and_lattice_offsets():
     ("yaml_text", "fragment"),
     [
         ("image: m.pgm\nresolution: 0.05\n", "missing field 'origin'"),
-        ("image: m.pgm\nresolution: abc\norigin: [0, 0, 0]\n", "'resolution' must be a number"),
+        ("image: m.pgm\nresolution: abc\norigin: [0, 0, 0]\n", "'resolution' must be a finite number"),
         ("image: m.pgm\nresolution: 0.05\norigin: [0, 0]\n", "'origin' must be [x, y, yaw]"),
         ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0.3]\n", "rotated maps"),
         ("image: nothere.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n", "cannot read map image"),
