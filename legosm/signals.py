@@ -26,8 +26,12 @@ def _raise(signum, frame):  # noqa: ARG001 - signal handler signature
 
 
 def install() -> None:
-    """SIGTERM raises :class:`Interrupted` (call from the main thread, at a CLI's start)."""
+    """SIGTERM raises :class:`Interrupted`, SIGINT KeyboardInterrupt (call from the main thread, at a CLI's start).
+
+    SIGINT is set explicitly: a process started in the background of a non-interactive shell (a CI job, ``cmd &``)
+    inherits SIGINT ignored, and Python then installs no handler, so ``kill -INT`` would do nothing."""
     signal.signal(signal.SIGTERM, _raise)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def exit_code(exc: KeyboardInterrupt) -> int:
