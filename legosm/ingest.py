@@ -36,7 +36,7 @@ _DUPLICATE_S = 1e-6
 class IngestPlan:
     """``order``: source scan indices to process, in order; ``stamps``: the stamp each is processed at (s,
     strictly increasing); ``counts``: what was found; ``flags``: per source index, why it was dropped or moved
-    (``late``, ``duplicate``, ``reordered``, ``rebased``)."""
+    (``bad_stamp``, ``late``, ``duplicate``, ``reordered``, ``rebased``)."""
 
     order: np.ndarray
     stamps: np.ndarray
@@ -52,8 +52,8 @@ def plan_ingest(stamps, period_s: float, cfg) -> IngestPlan:
     ``period_s``; ``cfg`` is :class:`legosm.config.IngestConfig`."""
     raw = np.asarray(stamps, dtype=np.float64).reshape(-1)
     n = len(raw)
-    counts = {"dropped_bad_stamp": 0, "clock_resets": 0, "reordered": 0, "dropped_late": 0, "dropped_duplicate": 0, "stamp_gaps": 0,
-              "stamp_jitter_ms_p95": 0.0}
+    counts = {"dropped_bad_stamp": 0, "clock_resets": 0, "reordered": 0, "dropped_late": 0, "dropped_duplicate": 0,
+              "stamp_gaps": 0, "stamp_jitter_ms_p95": 0.0}
     flags: dict[int, str] = {}
     if n == 0:
         return IngestPlan(np.zeros(0, dtype=np.int64), np.zeros(0), counts, flags)
@@ -101,14 +101,7 @@ def plan_ingest(stamps, period_s: float, cfg) -> IngestPlan:
     t = used[order]
     dup = np.zeros(len(order), dtype=bool)
     if len(order) > 1:
-        dup[1:] = np.diff(t) < _DUPLICATE_S
-        # a run of equal stamps keeps its first scan only
-        keep_t = t[0]
-        for k in range(1, len(order)):
-            if t[k] - keep_t < _DUPLICATE_S:
-                dup[k] = True
-            else:
-                keep_t = t[k]
+        dup[1:] = np.diff(t) < _DUPLICATE_S  # a run of equal stamps keeps its first scan only
     counts["dropped_duplicate"] = int(dup.sum())
     for i in order[dup]:
         flags[int(i)] = "duplicate"

@@ -43,8 +43,6 @@ class ScanToMapMatcher:
     def __init__(self, cfg: MappingConfig | None = None):
         self.cfg = cfg or MappingConfig()
         self._corner = self._surf = None
-        self.search_won = False
-        """Whether the last :meth:`relocalise` took a start pose of its search over the plain refinement."""
 
     def set_map(self, corner_world: np.ndarray, surf_world: np.ndarray) -> None:
         """Local map clouds (N, 3), world frame, metres (already downsampled)."""
@@ -141,18 +139,24 @@ class ScanToMapMatcher:
         return MapMatchResult(T, ok=done, degenerate=degenerate, min_eigen=min_eig, iterations=it + 1,
                               correspondences=n_corr)
 
-
-    def inlier_share(self, surf_lidar: np.ndarray, T: np.ndarray, radius_m: float = 0.2) -> float:
-        """Share of ``surf_lidar`` points (lidar frame) within ``radius_m`` of a surf map point at pose ``T``."""
+    def inlier_share(self, surf_lidar: np.ndarray, T: np.ndarray, radius_m: float = 0.2) -> np.ndarray:
+        """Share of ``surf_lidar`` points (lidar frame) within ``radius_m`` of a surf map point at the pose ``T``
+        (4, 4) -> float, or at each of the poses ``T`` (K, 4, 4) -> (K,), in one nearest-neighbour query."""
         p = np.asarray(surf_lidar, dtype=np.float64).reshape(-1, 3)
+        Ts = np.asarray(T, dtype=np.float64)
+        poses = Ts.reshape(-1, 4, 4)
         if not len(p) or self._surf_tree is None:
-            return 0.0
-        d, _ = self._surf_tree.query(p @ T[:3, :3].T + T[:3, 3], 1)
-        return float(np.mean(np.asarray(d).reshape(-1) <= radius_m))
+            out = np.zeros(len(poses))
+        else:
+            q = p @ poses[:, :3, :3].transpose(0, 2, 1) + poses[:, None, :3, 3]
+            d, _ = self._surf_tree.query(q.reshape(-1, 3), 1)
+            out = np.mean(np.asarray(d).reshape(len(poses), len(p)) <= radius_m, axis=1)
+        return float(out[0]) if Ts.ndim == 2 else out
 
     def relocalise(self, corner_lidar: np.ndarray, surf_lidar: np.ndarray, T_guess: np.ndarray, cfg,
-                   top: int = 3) -> np.ndarray | None:
-        """T_world_lidar found by a search around ``T_guess`` after a gap or a bump, or None.
+                   top: int = 3) -> tuple[np.ndarray | None, bool]:
+        """(T_world_lidar found by a search around ``T_guess`` after a gap or a bump, or None; whether a start
+        pose of the grid search beat the plain refinement from the guess).
 
         Start poses: a square grid of ``cfg.relocalise_search_m`` half-width (0.5 m apart) in the guess's
         horizontal frame, at the guess's heading and +-``cfg.relocalise_yaw_deg``; each scored by the share of
@@ -160,10 +164,10 @@ class ScanToMapMatcher:
         re-scored. Taken when the best has at least ``cfg.relocalise_min_inliers`` and beats the plain refinement
         from the guess."""
         if not self.map_ready:
-            return None
+            return None, False
         surf = np.asarray(surf_lidar, dtype=np.float64).reshape(-1, 3)
         if len(surf) < self.cfg.min_correspondences:
-            return None
+            return None, False
         probe = surf[:: max(1, len(surf) // 600)]
         h = cfg.relocalise_search_m
         steps = np.arange(-h, h + 1e-9, 0.5)
@@ -179,7 +183,7 @@ class ScanToMapMatcher:
                     T[:3, :3] = Rg @ Rz
                     T[:3, 3] = T_guess[:3, 3] + Rg @ np.array([dx, dy, 0.0])
                     cands.append(T)
-        scores = np.array([self.inlier_share(probe, T) for T in cands])
+        scores = self.inlier_share(probe, np.stack(cands))
         best = [cands[i] for i in np.argsort(-scores, kind="stable")[:top]]
         free = (1e3, 1e3)  # no correction gate: the search is the point
         base = self.refine(corner_lidar, surf, T_guess, free).T_world_lidar
@@ -190,10 +194,10 @@ class ScanToMapMatcher:
             sc = self.inlier_share(probe, T)
             if sc > found_score + 0.02:
                 found, found_score = T, sc
-        self.search_won = found is not None
+        won = found is not None
         if found is None:
             found = base  # the plain, ungated refinement was the best start
-        return found if found_score >= cfg.relocalise_min_inliers else None
+        return (found if found_score >= cfg.relocalise_min_inliers else None), won
 
 
 def keyframe_due(T_last: np.ndarray | None, T_now: np.ndarray, cfg: MappingConfig) -> bool:

@@ -184,7 +184,6 @@ class LegoSM:
         self._last_loop_stamp = -np.inf
         self._rejections = 0  # consecutive rejected odometry steps
         self._gap_scans: list[int] = []  # track indices of the empty scans since the last usable one
-        self._last_usable = None  # track index of the last usable scan
         self._col_empty = None  # per range-image column: running share of sweeps without a return there
         self._motion_since = 0  # track index from which the deskew velocity is measured (reset by a bump)
         self._prev_motion = (np.eye(4), 0.0)
@@ -192,8 +191,9 @@ class LegoSM:
         self.counters = {"points_in": 0, "dropped_nonfinite": 0, "skipped_scans": 0, "time_from_azimuth": 0,
                          "degenerate_odometry": 0, "degenerate_mapping": 0, "mapped": 0,
                          "rejected_odometry": 0, "rejected_mapping": 0, "gaps": 0, "gap_s": 0.0,
-                         "relocalised": 0, "relocalise_failed": 0, "relocalise_search_won": 0, "sectors_missing": 0, "scans_missing_sectors": 0,
-                         "despeckled_points": 0, "despiked_points": 0, "bumps_detected": 0}
+                         "relocalised": 0, "relocalise_failed": 0, "relocalise_search_won": 0,
+                         "sectors_missing": 0, "scans_missing_sectors": 0, "despeckled_points": 0,
+                         "despiked_points": 0, "bumps_detected": 0}
 
     # ------------------------------------------------------------------ input
 
@@ -290,7 +290,6 @@ class LegoSM:
                 ng = ~feats.less_flat_ground
                 walls = self._deskew(feats.less_flat_xyz[ng], feats.less_flat_time_s[ng], prior)
 
-        relocalise = gap
         with tm.stage("odometry"):
             degenerate_odom = False
             if self._odometry.has_reference:
@@ -338,8 +337,8 @@ class LegoSM:
                        sectors_missing=n_sectors, despeckled=n_speckle)
         # The first scan has no motion estimate to deskew it, so mapping (and keyframe 0) starts
         # with the second: a crawler moving 0.6 m/s smears the first sweep by 6 cm.
-        if track.stamps and (relocalise or stamp - self._last_map_stamp >= c.mapping.interval_s - 1e-6):
-            self._map(est, kept, tm, relocalise=relocalise and c.ingest.relocalise)
+        if track.stamps and (gap or stamp - self._last_map_stamp >= c.mapping.interval_s - 1e-6):
+            self._map(est, kept, tm, after_gap=gap)
         T_ref = orthonormalize(self._T_aft @ se3_inverse(self._T_odom_at_map) @ self._T_odom)
         if track.ref_world and not gap and est.loop is None:  # a loop's correction is no bump
             self._check_jump(idx, stamp, T_ref, dt)
@@ -351,7 +350,6 @@ class LegoSM:
         est.T_slam_lidar = T_ref @ self._T_ref_stamp
         if self._gap_scans:
             self._fill_gap(est)
-        self._last_usable = idx
         return self._finish(est, tm)
 
     def _check_jump(self, idx: int, stamp: float, T_ref: np.ndarray, dt: float) -> None:
@@ -359,11 +357,9 @@ class LegoSM:
         saw (a bump, a slip): the velocity estimates (constant-velocity guess, deskew motion) restart after it
         instead of carrying it on for ``deskew.motion_window`` scans."""
         ref = self.track.ref_world
-        w = min(self.config.deskew.motion_window, len(ref) - 1 - self._motion_since)
-        if w < 1:
+        v = self._recent_motion(dt)
+        if v is None:
             return
-        v = motion_per_period(orthonormalize(se3_inverse(ref[-1 - w]) @ ref[-1]),
-                              self.track.stamps[-1] - self.track.stamps[-1 - w], dt)
         step = se3_inverse(ref[-1]) @ T_ref
         d = step[:3, 3] - v[:3, 3]
         # Sideways (a slip), and beyond half the expected step too: a vehicle's braking and cornering at 1.4 m per
@@ -383,9 +379,9 @@ class LegoSM:
         from legosm.types import interpolate_poses
 
         gap, self._gap_scans = self._gap_scans, []
-        if self._last_usable is None:
+        a = gap[0] - 1  # the empty scans are consecutive: the one before them was usable (if any)
+        if a < 0:
             return
-        a = self._last_usable
         T_a = self._store.resolve([self.track.anchors[a]])[0]
         t = np.array([self.track.stamps[a], est.stamp])
         poses = interpolate_poses(t, np.stack([T_a, est.T_slam_lidar]), np.array([self.track.stamps[j] for j in gap]))
@@ -431,13 +427,17 @@ class LegoSM:
         own noisy motion feeds the error back with gain about -1 (a period-2 oscillation of 2 cm
         lateral / 0.3 deg yaw per scan was measured on loop_corridor_short).
         """
+        v = self._recent_motion(self.sensor.period_s)
+        return motion_per_period(self._motion, self._motion_dt, self.sensor.period_s) if v is None else v
+
+    def _recent_motion(self, dt: float) -> np.ndarray | None:
+        """Lidar motion over ``dt`` seconds at the mean velocity of the last ``deskew.motion_window`` map-corrected
+        poses since ``_motion_since`` (a gap or a bump restarts it); None before two such poses."""
         ref, stamps = self.track.ref_world, self.track.stamps
         w = min(self.config.deskew.motion_window, len(ref) - 1 - self._motion_since)
         if w < 1:
-            return motion_per_period(self._motion, self._motion_dt, self.sensor.period_s)
-        a, b = ref[-1 - w], ref[-1]
-        dt = stamps[-1] - stamps[-1 - w]
-        return motion_per_period(orthonormalize(se3_inverse(a) @ b), dt, self.sensor.period_s)
+            return None
+        return motion_per_period(orthonormalize(se3_inverse(ref[-1 - w]) @ ref[-1]), stamps[-1] - stamps[-1 - w], dt)
 
     def _deskew_idx(self, cloud, idx, motion):
         return self._deskew(cloud.xyz[idx], cloud.time_s[idx], motion)
@@ -463,7 +463,7 @@ class LegoSM:
         scan (``trajectory()`` has the loop-corrected ones)."""
         return self.T_out @ est.T_slam_lidar
 
-    def _map(self, est: Estimate, kept: _ScanInput, tm: ScanTimes, relocalise: bool = False) -> None:
+    def _map(self, est: Estimate, kept: _ScanInput, tm: ScanTimes, after_gap: bool = False) -> None:
         c = self.config
         idx, stamp = est.index, est.stamp
         with tm.stage("mapping"):
@@ -483,13 +483,13 @@ class LegoSM:
                 est.degenerate_mapping = res.degenerate
                 if res.rejected:
                     self._reject("mapping", idx, stamp, "scan-to-map correction beyond the gate")
-                if (relocalise or res.rejected) and c.ingest.relocalise and self._matcher.map_ready:
-                    found = self._matcher.relocalise(corner, thin, guess, c.ingest)
+                if (after_gap or res.rejected) and c.ingest.relocalise and self._matcher.map_ready:
+                    found, search_won = self._matcher.relocalise(corner, thin, guess, c.ingest)
                     if found is not None:
                         T = found
                         est.relocalised = True
                         self.counters["relocalised"] += 1
-                        self.counters["relocalise_search_won"] += int(self._matcher.search_won)
+                        self.counters["relocalise_search_won"] += int(search_won)
                         log.info("scan %d at %.3f s: re-localised against the map", idx, stamp)
                     else:
                         self.counters["relocalise_failed"] += 1

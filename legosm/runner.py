@@ -64,8 +64,8 @@ SCANS_CSV_HEADER = ("scan,stamp,mapped,keyframe,skipped,degenerate_odometry,dege
 """``scans.csv``: one row per processed scan, in processing order (the rows of trajectory.tum). ``scan`` is the
 scan's index in the source, ``stamp`` the stamp it was processed at; ``gap_s`` the time since the last usable
 scan when it exceeded ``ingest.max_gap_s``; ``sectors_missing`` runs of empty columns (lost packets);
-``despeckled`` isolated near returns and multipath spikes removed; ``relocalised`` 1 when the pose was re-found against the
-map; ``ingest`` what the ingest did to it (``reordered``, ``rebased`` or empty)."""
+``despeckled`` isolated near returns and multipath spikes removed; ``relocalised`` 1 when the pose was re-found
+against the map; ``ingest`` what the ingest did to it (``reordered``, ``rebased`` or empty)."""
 
 
 def _scans_csv(pipe, flags: dict | None = None) -> str:

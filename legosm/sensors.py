@@ -56,6 +56,11 @@ class SensorSpec(BaseModel):
         """(columns,) firing time of each column since the scan stamp, seconds."""
         return np.arange(self.columns) * (self.period_s / self.columns)
 
+    def column_of_time(self, time_s) -> np.ndarray:
+        """(N,) int64 column whose firing time (:meth:`column_times`) is nearest each point time ``time_s`` (s)."""
+        col = np.round(np.asarray(time_s, dtype=np.float64) * (self.columns * self.rate_hz)).astype(np.int64)
+        return np.minimum(col, self.columns - 1)
+
     def column_azimuths(self) -> np.ndarray:
         """(columns,) azimuth atan2(y, x) of each column in firing order, radians in (-pi, pi]."""
         sign = -1.0 if self.rotation == "cw" else 1.0

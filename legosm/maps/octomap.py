@@ -51,8 +51,8 @@ from legosm.errors import FormatError
 from legosm.maps.octree_bt import PrunedOctree, prune_octree
 from legosm.maps.voxel_logodds import TREE_MAX_KEY, VoxelLogOdds, octomap_keys
 
-__all__ = ["POINT_DROP", "POINT_GROUND", "POINT_OBSTACLE", "build_octomap", "grazing_stops", "OctoMap", "OctreeLeaves", "octree_leaves",
-           "serialise_bt", "read_bt"]
+__all__ = ["POINT_DROP", "POINT_GROUND", "POINT_OBSTACLE", "build_octomap", "grazing_stops", "see_through_points",
+           "OctoMap", "OctreeLeaves", "octree_leaves", "serialise_bt", "read_bt"]
 
 POINT_DROP, POINT_GROUND, POINT_OBSTACLE = 0, 1, 2
 
@@ -210,7 +210,7 @@ class OctoMap:
 
 def _pack(keys: np.ndarray) -> np.ndarray:
     """int64 codes of int (N, 3) voxel indices (|index| < 2**19), as :func:`_unique_rows` packs them."""
-    b = keys.astype(np.int64) + (1 << 20)
+    b = keys + (1 << 20)
     return (b[:, 0] << 42) | (b[:, 1] << 21) | b[:, 2]
 
 
@@ -225,9 +225,7 @@ def _unique_rows(keys: np.ndarray) -> np.ndarray:
         return keys.reshape(0, 3)
     if np.abs(keys).max() >= 1 << 19:
         raise ValueError("voxel index beyond +-2**19: outside every OctoMap")
-    b = keys + (1 << 20)
-    u = np.unique((b[:, 0] << 42) | (b[:, 1] << 21) | b[:, 2])
-    return np.stack([(u >> 42) & 0x1FFFFF, (u >> 21) & 0x1FFFFF, u & 0x1FFFFF], axis=1) - (1 << 20)
+    return _unpack(np.unique(_pack(keys)))
 
 
 def _logit(p: float) -> float:

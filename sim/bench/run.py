@@ -18,9 +18,10 @@ unaligned ATE, RPE over 1 scan, lengths, end drift, return-to-start components, 
 from the run's map keyframes after the trajectory's SE(3) alignment (the transform comes from the
 trajectory, never the map: ``grid_iou grid_precision grid_recall grid_f1 dynamic_ghost_cells
 static_obstacle_recall`` and ``dimensions``), the same for the map as built (``*_as_built``), and
-``bytes_raw_cloud bytes_pcd bytes_octomap bytes_grid`` (Table 5); ``nav_*`` (:func:`nav_metrics`: the A* + pure-pursuit navigator on
-the built grid as written, 50 episodes, collisions judged on the truth grid). A product the run did not make (maps disabled, no revisit to
-recall) is ``null``, never invented; a threshold on a ``null`` metric fails.
+``bytes_raw_cloud bytes_pcd bytes_octomap bytes_grid`` (Table 5); ``nav_*`` (:func:`nav_metrics`: the A* +
+pure-pursuit navigator on the built grid as written, 50 episodes, collisions judged on the truth grid); the
+``faults`` section (:func:`fault_metrics`, the clean twin's ``ate_vs_clean``). A product the run did not make (maps
+disabled, no revisit to recall) is ``null``, never invented; a threshold on a ``null`` metric fails.
 
 ``expect`` thresholds of the scenario are checked with :func:`check_expect`; ``legosm-bench run`` exits 1
 when one fails, naming the metric, its value and the bound.
@@ -209,20 +210,19 @@ def fault_metrics(seq, slam_result) -> dict:
     c = slam_result.counters
     counts = (seq.faults or {}).get("counts", {})
     m = {k: None for k in section_keys("faults")}
+    # the counters of the same name, and those the pipeline and the ingest name otherwise
+    m.update({k: c[k] for k in m if k in c})
+    m.update({k: c[src] for k, src in _FAULT_COUNTERS.items() if src in c})
     m.update({"fault_scans_lost": int(counts.get("drop", 0) + counts.get("drop_burst", 0)),
               "fault_bumps": len((seq.faults or {}).get("faults", {}).get("bumps", [])),
-              "ingest_reordered": c.get("ingest_reordered", 0),
-              "ingest_dropped": sum(c.get(f"ingest_dropped_{k}", 0) for k in ("late", "duplicate", "bad_stamp")),
-              "ingest_clock_resets": c.get("ingest_clock_resets", 0), "stamp_gaps": c.get("ingest_stamp_gaps", 0),
-              "stamp_jitter_ms_p95": c.get("ingest_stamp_jitter_ms_p95", 0.0),
-              "scans_skipped": c.get("skipped_scans", 0), "gap_s": c.get("gap_s", 0.0),
-              "sectors_missing": c.get("sectors_missing", 0), "despeckled_points": c.get("despeckled_points", 0),
-              "despiked_points": c.get("despiked_points", 0),
-              "relocalised": c.get("relocalised", 0), "relocalise_failed": c.get("relocalise_failed", 0),
-              "relocalise_search_won": c.get("relocalise_search_won", 0),
-              "bumps_detected": c.get("bumps_detected", 0)})
+              "ingest_dropped": sum(c.get(f"ingest_dropped_{k}", 0) for k in ("late", "duplicate", "bad_stamp"))})
     m["fault_events"] = counts
     return m
+
+
+#: faults-section metric <- SLAM counter, where the names differ
+_FAULT_COUNTERS = {"stamp_gaps": "ingest_stamp_gaps", "stamp_jitter_ms_p95": "ingest_stamp_jitter_ms_p95",
+                   "scans_skipped": "skipped_scans"}
 
 
 _MAP_KEYS = tuple(section_keys("map"))
@@ -389,8 +389,6 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
                                          "seed": sc.seed})
             _move_up(tmp / "slam", tmp)
         with phase("truth"):
-            gt_run = truth_of_run(seq, res)[0]
-            write_tum(tmp / "ground_truth.tum", gt_run)
             truth = None
             if res.maps is not None:
 
@@ -400,6 +398,7 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
                 write_map_server(truth.grid, tmp / "truth_grid.yaml")
         with phase("metrics"):
             metrics, art = run_metrics(seq, res, tmp, summary, truth)
+            write_tum(tmp / "ground_truth.tum", art["gt"])  # the truth of every trajectory row
             atomic_write_text(tmp / "truth_loops.csv", art["pairs"].to_csv())
             metrics.update({"scenario": sc.name, "world": sc.world, "seed": sc.seed,
                             "sim_seconds": summary.sim_seconds, "loop_method": sc.slam.loop_method})

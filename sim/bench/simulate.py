@@ -265,20 +265,16 @@ def simulate(scenario, out: Path | str, *, seed: int | None = None, duration_s: 
                         strict_stamps=inj is None) as writer:
         writer.set_objects(sim.world.objects)
         last = [_time.perf_counter()]
-        poses: dict[float, np.ndarray] = {}
 
         def write(items):
-            for scan, labels, recorded, true in items:
-                writer.add(scan, recorded, T_world_lidar=poses.pop(true), labels=labels, true_stamp=true)
+            for scan, labels, recorded, true, T in items:
+                writer.add(scan, recorded, T_world_lidar=T, labels=labels, true_stamp=true)
 
         def on_sweep(res: SweepResult, s: Simulation):
             if inj is None:
                 writer.add(res.scan, res.stamp, T_world_lidar=res.T_world_lidar, labels=res.labels)
             else:
-                poses[res.stamp] = res.T_world_lidar
-                write(inj.apply(res.scan, res.labels, res.stamp, res.stamp - s._t0, res.column_pos, res.column_rot))
-                for t in [t for t in poses if t < res.stamp - 1.0]:  # lost scans' poses
-                    poses.pop(t)
+                write(inj.apply(res, res.stamp - s._t0))
             now = _time.perf_counter()
             wall_ms.append((now - last[0]) * 1e3)
             last[0] = now

@@ -161,7 +161,6 @@ class FaultLog:
     def __init__(self, faults: Faults):
         self.faults = faults
         self.events: list[dict] = []
-        self.dropped: list[float] = []
 
     def event(self, kind: str, t: float, scan: int | None = None, **info) -> None:
         e = {"kind": kind, "t": round(float(t), 6)}
@@ -184,10 +183,9 @@ class FaultLog:
 class FaultInjector:
     """Applies :class:`Faults` to finished sweeps, in order; one per simulation.
 
-    ``apply(scan, labels, stamp, t_rel, column_pos, column_rot)`` returns the scans to write now as
-    ``(scan, labels, recorded_stamp, true_stamp)`` (none for a lost scan or while a swapped one is held back);
-    ``column_pos``/``column_rot`` are the true sensor poses per column (world frame), used to fix wet patches
-    to the world; ``static_ids`` the object ids of static surfaces (which can be wet).
+    ``apply(sweep, t_rel)`` returns the scans to write now as ``(scan, labels, recorded_stamp, true_stamp,
+    T_world_lidar)`` (none for a lost scan or while a swapped one is held back); the sweep's true per-column poses
+    fix wet patches to the world; ``static_ids`` are the object ids of static surfaces (which can be wet).
     """
 
     def __init__(self, faults: Faults, sensor, rng: np.random.Generator, static_ids=()):
@@ -230,8 +228,7 @@ class FaultInjector:
         lost = self.rng.random(n_packets) < pl.probability
         if not lost.any():
             return scan, labels, 0
-        col = np.minimum((scan["time"].astype(np.float64) * s.columns * s.rate_hz).round().astype(np.int64),
-                         s.columns - 1)
+        col = s.column_of_time(scan["time"])
         keep = ~lost[col // pl.columns_per_packet]
         return scan[keep], labels[keep], int(lost.sum())
 
@@ -241,8 +238,7 @@ class FaultInjector:
         n = s.columns * s.rings
         # The true range of every beam (ring, column); inf where it returned nothing.
         true_r = np.full(n, np.inf)
-        col = np.minimum((scan["time"].astype(np.float64) * s.columns * s.rate_hz).round().astype(np.int64),
-                         s.columns - 1)
+        col = s.column_of_time(scan["time"])
         beam = col * s.rings + scan["ring"].astype(np.int64)
         rng_m = np.sqrt(scan["x"].astype(np.float64) ** 2 + scan["y"] ** 2 + scan["z"] ** 2)
         true_r[beam] = rng_m
@@ -271,8 +267,7 @@ class FaultInjector:
         static = np.isin(labels, self._static_ids)
         if not static.any():
             return scan, labels, 0
-        col = np.minimum((scan["time"].astype(np.float64) * s.columns * s.rate_hz).round().astype(np.int64),
-                         s.columns - 1)
+        col = s.column_of_time(scan["time"])
         p = np.stack([scan["x"], scan["y"], scan["z"]], axis=1).astype(np.float64)
         w = np.einsum("nij,nj->ni", column_rot[col], p) + column_pos[col]
         cell = np.floor(w / m.patch_m).astype(np.int64)
@@ -308,14 +303,15 @@ class FaultInjector:
         return t
 
     # ---------------------------------------------------------------- main
-    def apply(self, scan, labels, stamp: float, t_rel: float, column_pos=None, column_rot=None):
-        """One sweep through the faults -> the list of ``(scan, labels, recorded_stamp, true_stamp)`` to write
-        now: empty for a lost scan and while a swapped one is held back, two when it is released."""
+    def apply(self, sweep, t_rel: float):
+        """One sweep (:class:`sim.sensor.lidar.SweepResult`, ``t_rel`` s after the first) through the faults -> the
+        list of ``(scan, labels, recorded_stamp, true_stamp, T_world_lidar)`` to write now: empty for a lost scan
+        and while a swapped one is held back, two when it is released."""
         f = self.f
+        scan, labels, stamp = sweep.scan, sweep.labels, sweep.stamp
         why = self._lost(t_rel)
         if why is not None:
             self.log.event(why, t_rel)
-            self.log.dropped.append(stamp)
             return []
         nxt = self._n_written + (1 if self._held is None else 2) - 1
         labels = np.asarray(labels, dtype=np.int32)
@@ -323,8 +319,8 @@ class FaultInjector:
             self.log.event("blackout", t_rel, nxt, points=len(scan))
             scan, labels = scan[:0], labels[:0]
         else:
-            if f.multipath is not None and column_pos is not None:
-                scan, labels, k = self._multipath(scan, labels, column_pos, column_rot)
+            if f.multipath is not None:
+                scan, labels, k = self._multipath(scan, labels, sweep.column_pos, sweep.column_rot)
                 if k:
                     self.log.event("multipath", t_rel, nxt, points=k)
             if f.dust is not None:
@@ -345,7 +341,7 @@ class FaultInjector:
                 self._jumps_logged.add(k)
                 self.log.event("stamp_jump", t_rel, nxt, offset_s=j.offset_s)
         self._last_recorded = recorded
-        item = (scan, labels, recorded, stamp)
+        item = (scan, labels, recorded, stamp, sweep.T_world_lidar)
         if self._swaps and t_rel >= self._swaps[0] - 1e-9 and self._held is None:
             self._swaps.pop(0)
             self._held = item
@@ -365,6 +361,7 @@ class FaultInjector:
         held, self._held = self._held, None
         self._n_written += 1
         return [held]
+
 
 def _hash3(cell: np.ndarray, seed: int) -> np.ndarray:
     """A 64-bit integer hash of integer 3-D cells (world-fixed patches)."""

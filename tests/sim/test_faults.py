@@ -30,6 +30,11 @@ def clean(tmp_path_factory):
     return run(tmp_path_factory.mktemp("clean"), "seq")
 
 
+def beam_key(seq, scan):
+    """(N,) beam id (column, ring) of each return: the same beam in a faulted and a clean sweep."""
+    return seq.sensor.column_of_time(scan["time"]) * seq.sensor.rings + scan["ring"].astype(np.int64)
+
+
 def ranges(scan):
     return np.sqrt(scan["x"].astype(float) ** 2 + scan["y"] ** 2 + scan["z"] ** 2)
 
@@ -67,10 +72,8 @@ def test_dust_returns_are_near_and_in_front_of_the_surface(tmp_path, clean):
     assert np.all(s["intensity"][dust] < 0.1)
     # every dust return replaced a return of the clean sweep that lay behind it (same beam: ring and column)
     c = clean[i]
-    key = lambda x: (np.round(x["time"] * seq.sensor.columns * seq.sensor.rate_hz).astype(int) * 16  # noqa: E731
-                     + x["ring"].astype(int))
-    clean_r = dict(zip(key(c).tolist(), ranges(c).tolist()))
-    behind = [clean_r.get(k, np.inf) for k in key(s[dust]).tolist()]
+    clean_r = dict(zip(beam_key(seq, c).tolist(), ranges(c).tolist()))
+    behind = [clean_r.get(k, np.inf) for k in beam_key(seq, s[dust]).tolist()]
     assert np.all(np.asarray(behind) > r)
 
 
@@ -81,10 +84,8 @@ def test_multipath_puts_phantoms_behind_wet_walls(tmp_path, clean):
     ph = lab == -1
     assert ph.sum() > 500
     c = clean[i]
-    key = lambda x: (np.round(x["time"] * seq.sensor.columns * seq.sensor.rate_hz).astype(int) * 16  # noqa: E731
-                     + x["ring"].astype(int))
-    clean_r = dict(zip(key(c).tolist(), ranges(c).tolist()))
-    extra = ranges(s[ph]) - np.array([clean_r[k] for k in key(s[ph]).tolist()])
+    clean_r = dict(zip(beam_key(seq, c).tolist(), ranges(c).tolist()))
+    extra = ranges(s[ph]) - np.array([clean_r[k] for k in beam_key(seq, s[ph]).tolist()])
     assert extra.min() > 0.5 - 0.05 and extra.max() < 3.0 + 0.05
 
 
