@@ -62,15 +62,15 @@ def sequence(name: str, seed: int) -> Path:
 
 def one(job) -> dict:
     name, seed, tree, peers = job
-    from legosm.config import LegoSMConfig
     from legosm.io.loops import read_loops_csv
     from legosm.io.sequence import SequenceReader
     from legosm.metrics.loops import loop_errors
     from legosm.metrics.trajectory import ate
     from legosm.runner import run_slam
+    from sim.bench.scenario import load_scenario
 
     seq = SequenceReader(sequence(name, seed))
-    cfg = LegoSMConfig().with_overrides(tree, source="--set")
+    cfg = load_scenario(ROOT / "scenarios" / f"{name}.yaml").slam_config(tree)  # the scenario's slam:, then --set
     gt = seq.ground_truth
     with tempfile.TemporaryDirectory() as tmp:
         res = run_slam(seq, Path(tmp) / "out", cfg, progress=False, initial_pose=gt.poses[0])

@@ -30,7 +30,6 @@ DEFAULT = "narrow_corridor_short,narrow_corridor,parking_garage_short,loop_corri
 
 def run_one(job) -> dict:
     name, seed, variants = job
-    from legosm.config import LegoSMConfig
     from legosm.io.sequence import SequenceReader
     from legosm.metrics.trajectory import ate
     from legosm.runner import run_slam
@@ -41,7 +40,7 @@ def run_one(job) -> dict:
     scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml", {"seed": seed})
     seq = SequenceReader(simulate_once(scenario, OUT / f"{name}-seed{seed}" / "sequence"))
     out = OUT / f"{name}-seed{seed}" / "slam"
-    cfg = LegoSMConfig().with_overrides({"loop": {"method": scenario.slam.loop_method}})
+    cfg = scenario.slam_config()
     res = run_slam(seq, out, cfg, progress=False, overwrite=True, initial_pose=seq.ground_truth.poses[0])
     kf = res.maps.keyframes
     truth = map_truth(seq, cfg.maps.grid.band_m, cfg.maps.grid.resolution_m, kf, cfg.maps.max_range_m)

@@ -30,7 +30,6 @@ sys.path.insert(0, str(ROOT))
 def main() -> int:
     import psutil
 
-    from legosm.config import LegoSMConfig
     from legosm.ingest import plan_ingest
     from legosm.io.sequence import SequenceReader, is_sequence
     from legosm.metrics.trajectory import align_se3
@@ -57,7 +56,7 @@ def main() -> int:
         simulate(sc, seq_dir, progress=False)
     sim_s = time.perf_counter() - t0
     seq = SequenceReader(seq_dir)
-    cfg = LegoSMConfig().with_overrides({"loop": {"method": sc.slam.loop_method}})
+    cfg = sc.slam_config()
     truth = seq.true_poses()
     pipe = LegoSM(cfg, seq.sensor, initial_pose=truth[0])
     plan = plan_ingest(seq.stamps, seq.sensor.period_s, cfg.ingest)

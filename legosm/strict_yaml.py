@@ -20,7 +20,7 @@ from pydantic import AllowInfNan, BaseModel, ConfigDict, Strict, ValidationError
 from pydantic_core import PydanticCustomError
 
 __all__ = ["Float", "Int", "Bool", "Str", "StrictModel", "cross_error", "read_yaml_file", "parse_yaml",
-           "apply_overrides", "merge_into", "validate_model", "format_errors", "show", "num", "kind", "first_line"]
+           "apply_overrides", "merge_into", "validate_model", "format_errors", "line_of", "show", "num", "kind", "first_line"]
 
 # Strict scalars: YAML gives real types, so "0.8" (a string) or `true` is never a number.
 Float = Annotated[float, Strict(), AllowInfNan(False)]
@@ -244,6 +244,12 @@ def _describe(err: dict, model: type[BaseModel], key_noun: str) -> tuple[tuple, 
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
     return loc, first_line(msg), "value"
+
+
+def line_of(root: yaml.Node, loc: tuple, anchor: str = "value") -> int:
+    """1-based line of the key (``anchor="key"``), value or parent mapping at ``loc`` in the YAML tree ``root``
+    (the deepest node that exists when ``loc`` goes further)."""
+    return _line_of(root, loc, anchor)
 
 
 def _line_of(root: yaml.Node, loc: tuple, anchor: str) -> int:

@@ -11,7 +11,11 @@ to the next level or a few misregistered returns below the floor would otherwise
 1. LPR: the mean height of the ``lpr_points`` lowest points;
 2. seeds: the points lower than LPR + ``seed_height_m``;
 3. ``iterations`` times: fit a plane to the current ground set by PCA (normal = least
-   eigenvector, oriented up), then take as ground every point within ``distance_m`` of it.
+   eigenvector, oriented up), then take as ground every point within ``distance_m`` of it;
+4. a plane further than ``distance_m`` from its own lowest points was dragged up by the bases of
+   the walls (a piece of floor seen from one scan between tall walls: loop corridor, 2 s, the
+   plane 0.13 m above the floor): steps 3 again from the points lower than LPR + ``distance_m``,
+   and the plane with more points within ``distance_m`` is kept.
 
 A plane tilted more than ``max_tilt_deg`` (a piece whose lowest points are a wall, e.g. a
 short last piece at a dead end) is not a floor: that piece uses the plane of the nearest
@@ -61,6 +65,23 @@ def route_pieces(route_xyz: np.ndarray, segment_m: float) -> np.ndarray:
     return piece
 
 
+def _gpf(p: np.ndarray, sel: np.ndarray, cfg: GroundPlaneConfig) -> np.ndarray | None:
+    """Zermas' iterations from the seed set ``sel``: fit a plane, take the points within ``distance_m``, again."""
+    if sel.sum() < 3:
+        return None
+    plane = None
+    for _ in range(cfg.iterations):
+        plane = _plane(p[sel])
+        sel = np.abs(p @ plane[:3] + plane[3]) < cfg.distance_m
+        if sel.sum() < 3:
+            break
+    return plane
+
+
+def _inliers(p: np.ndarray, plane: np.ndarray, cfg: GroundPlaneConfig) -> int:
+    return int((np.abs(p @ plane[:3] + plane[3]) < cfg.distance_m).sum())
+
+
 def _plane(p: np.ndarray) -> np.ndarray:
     c = p.mean(axis=0)
     w, v = np.linalg.eigh(np.cov((p - c).T))
@@ -99,12 +120,15 @@ def fit_ground(xyz: np.ndarray, route_xyz: np.ndarray, cfg: GroundPlaneConfig = 
         sel = z < lpr + cfg.seed_height_m
         if sel.sum() < 3:
             continue
-        plane = None
-        for _ in range(cfg.iterations):
-            plane = _plane(p[sel])
-            sel = np.abs(p @ plane[:3] + plane[3]) < cfg.distance_m
-            if sel.sum() < 3:
-                break
+        plane = _gpf(p, sel, cfg)
+        low = np.argpartition(z, k - 1)[:k]
+        if plane is not None and np.abs(p[low] @ plane[:3] + plane[3]).mean() > cfg.distance_m:
+            # the plane passes above its own lowest points: dragged up by the bases of the walls (a floor seen
+            # from one scan, a few metres of it between tall walls); seeded again from the lowest band only,
+            # the fit with more points within distance_m wins
+            tight = _gpf(p, z < lpr + cfg.distance_m, cfg)
+            if tight is not None and _inliers(p, tight, cfg) > _inliers(p, plane, cfg):
+                plane = tight
         if plane is not None and plane[2] >= min_nz:
             planes[s] = plane
     valid = np.flatnonzero(np.isfinite(planes[:, 0]))

@@ -23,7 +23,7 @@ from legosm.errors import TrajectoryError
 from legosm.polyline import arc_length
 from legosm.types import Trajectory, se3_inverse
 
-__all__ = ["umeyama", "align_se3", "ate", "rpe", "ErrorStats", "AteStats", "path_length", "length_deviation",
+__all__ = ["umeyama", "umeyama_poses", "align_se3", "ate", "rpe", "ErrorStats", "AteStats", "path_length", "length_deviation",
            "end_drift", "end_drift_components", "KittiStats", "kitti_odometry", "KITTI_LENGTHS_M", "associate",
            "trajectory_metrics"]
 
@@ -47,6 +47,22 @@ def umeyama(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, mu_d - R @ mu_s
     return T
+
+
+def umeyama_poses(src: np.ndarray, dst: np.ndarray, lever_m: float = 0.1) -> np.ndarray:
+    """(4, 4) rigid T fitting (N, 4, 4) poses ``src`` onto ``dst``: :func:`umeyama` on the positions plus, per
+    pose, the points ``lever_m`` along its x, y and z axes. The positions of a straight or static trajectory leave
+    the rotation about its line free (Umeyama fits it to noise: 0.8 deg of roll on a 22 m garage straight); the
+    axes fix it. With ``lever_m`` = 0.1 m a trajectory spread over metres is aligned by its positions (the axes
+    weigh as a 0.1 m spread)."""
+    src, dst = np.asarray(src, float), np.asarray(dst, float)
+    if src.shape != dst.shape or src.ndim != 3 or src.shape[1:] != (4, 4):
+        raise TrajectoryError(f"umeyama_poses needs two (N, 4, 4) arrays, got {src.shape} and {dst.shape}")
+
+    def points(P):
+        return np.concatenate([P[:, :3, 3], *(P[:, :3, 3] + lever_m * P[:, :3, k] for k in range(3))])
+
+    return umeyama(points(src), points(dst))
 
 
 def _pair(gt: Trajectory, est: Trajectory) -> tuple[np.ndarray, np.ndarray]:

@@ -2,7 +2,7 @@
 
 Commands: ``simulate`` (scenario -> sequence folder [+ ROS bag]), ``run`` (scenario -> simulate, SLAM,
 maps, truth, metrics, report; exit 1 when an ``expect`` threshold fails), ``regress`` (scenarios x seeds,
-median/worst checked), ``view`` (open a run's rerun recording), ``worlds`` (list bundled worlds),
+median/worst checked), ``sweep`` (scenarios x seeds x SLAM-config grid, ranked; process pool or Ray), ``view`` (open a run's rerun recording), ``worlds`` (list bundled worlds),
 ``worlds truth NAME`` (truth grid, object boxes, loop pairs), ``nav`` (A* + pure pursuit on a run's
 built grid, judged on its truth, optionally driven in MuJoCo), ``train-segmatch`` (SegMatch's random
 forest from simulated truth). Every known error is
@@ -178,7 +178,8 @@ def _cmd_paper(args) -> int:
     rep = run_paper(args.out, _seeds(args.seeds), jobs=args.jobs, scenarios_dir=args.scenarios, force=args.force,
                     progress=not args.quiet, keep_sequences=args.keep_sequences, console=console,
                     peers=() if args.no_peers else ("kiss-icp", "genz-icp"),
-                    scenes=pick(SCENES, args.scene, "scene"), configs=pick(CONFIGS, args.config, "config"))
+                    scenes=pick(SCENES, args.scene, "scene"), configs=pick(CONFIGS, args.config, "config"),
+                    engine=args.engine, address=args.address, max_retries=args.max_retries)
     print(f"wrote {Path(args.out) / 'paper.md'} ({len(rep['scenes'])} scenes, seeds "
           f"{', '.join(map(str, rep['seeds']))}; {rep['wall_s']:.0f} s)")
     return 0
@@ -194,7 +195,8 @@ def _cmd_regress(args) -> int:
     scenarios = [Path(p) for p in args.scenarios] or _default_scenarios()
     res = regress(scenarios, _seeds(args.seeds), args.out, jobs=args.jobs, progress=not args.quiet,
                   peers=tuple(args.peer or ()), slam_overrides=slam_overrides(args),
-                  baseline=args.baseline, write_baseline=args.write_baseline)
+                  baseline=args.baseline, write_baseline=args.write_baseline, engine=args.engine,
+                  address=args.address, max_retries=args.max_retries)
     t = Table(title=f"regression over seeds {args.seeds}: {res.out}/summary.md")
     for c in ("scenario", "metric", "median", "worst", "bound", "result"):
         t.add_column(c, justify="left" if c in ("scenario", "metric", "bound") else "right")
@@ -379,6 +381,42 @@ def _cmd_train_segmatch(args) -> int:
     return 0
 
 
+def _add_engine(a) -> None:
+    """``--engine``, ``--address``, ``--max-retries``: where the runs execute (sim.bench.executors)."""
+    a.add_argument("--engine", choices=("process", "ray"), default="process",
+                   help="process: --jobs local processes (default); ray: one Ray task per run (pip install -e "
+                        "'.[cluster]'), on a local Ray instance with --jobs CPUs or the cluster at --address")
+    a.add_argument("--address", metavar="auto|HOST:PORT",
+                   help="with --engine ray: join this existing Ray cluster (auto: the one started on this machine "
+                        "with `ray start --head`)")
+    a.add_argument("--max-retries", type=int, default=3,
+                   help="with --engine ray: re-run a run whose worker process died up to this many times (default 3)")
+
+
+def _cmd_sweep(args) -> int:
+    from rich.table import Table
+
+    from sim.bench.sweep import run_sweep
+
+    console = _console()
+    res = run_sweep(args.sweep, args.out, engine=args.engine, jobs=args.jobs, address=args.address,
+                    max_retries=args.max_retries, progress=not args.quiet, force=args.force)
+    t = Table(title=f"sweep: {res.out}/summary.md ({res.computed} runs computed, {res.reused} reused, "
+                    f"{res.wall_s:.0f} s)")
+    for c in ("rank", "configuration", "objective", "goals met", "errors"):
+        t.add_column(c, justify="left" if c == "configuration" else "right")
+    from sim.bench.run import fmt_value
+
+    for e in res.ranking:
+        t.add_row(str(e["rank"]), e["config"], fmt_value(e["objective"]),
+                  f"{e['scenarios_meeting_goals']}/{e['scenarios_with_goals']}", str(e["errors"]))
+    console.print(t)
+    for r in res.rows:
+        if r["error"]:
+            print(f"{PROG}: run failed: {r['config']} {r['scenario']} seed {r['seed']}: {r['error']}", file=sys.stderr)
+    return 1 if res.errors else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from legosm import __version__
 
@@ -444,8 +482,26 @@ def build_parser() -> argparse.ArgumentParser:
                         "(the baseline's seed-to-seed spread or the metric's noise margin, whichever is larger)")
     g.add_argument("--write-baseline", type=Path, metavar="FILE",
                    help="store this regression's per-metric statistics as a baseline file")
+    _add_engine(g)
     g.add_argument("--quiet", action="store_true", help="no progress display")
     g.set_defaults(func=_cmd_regress)
+
+    sw = sub.add_parser("sweep", help="scenarios x seeds x SLAM-config grid as bench runs; ranked results",
+                        description="Run every configuration of SWEEP.yaml (a grid of dotted SLAM-config keys and/or "
+                                    "named configurations) on every scenario and seed it names, locally or on Ray, "
+                                    "and write OUT/results.csv + results.parquet (one row per run), OUT/summary.md "
+                                    "(median / worst per configuration, ranking by the objective, per scenario), "
+                                    "OUT/figures/ and OUT/runs/. Runs already finished in OUT are reused (resume); "
+                                    "exit 1 when a run failed. Example: legosm-bench sweep sweeps/keyframes.yaml "
+                                    "--out runs/sweep --jobs 2 --engine ray")
+    sw.add_argument("sweep", help="sweep YAML file (see sim/bench/sweep.py)")
+    sw.add_argument("--out", required=True, help="output folder")
+    sw.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2)),
+                    help="parallel runs: local processes, or the CPUs of a local Ray instance (default: cores)")
+    _add_engine(sw)
+    sw.add_argument("--force", action="store_true", help="recompute runs already finished in OUT")
+    sw.add_argument("--quiet", action="store_true", help="no progress display")
+    sw.set_defaults(func=_cmd_sweep)
 
     pp = sub.add_parser("paper", help="the seed paper's comparison: LeGO-LOAM vs LeGO-LOAM-SM, Tables 1-5 -> paper.md",
                         description="Bench-run the paper's scenes (reverse revisit, drift beyond the search radius, "
@@ -465,6 +521,7 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--keep-sequences", action="store_true",
                     help="keep each run's simulated scans and map keyframes (about 0.7 GB per 100 s simulated)")
     pp.add_argument("--force", action="store_true", help="recompute runs already in OUT/runs")
+    _add_engine(pp)
     pp.add_argument("--quiet", action="store_true", help="no progress display")
     pp.set_defaults(func=_cmd_paper)
 
@@ -553,8 +610,8 @@ def main(argv=None) -> int:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt as exc:
-        print(signals.message(PROG, exc, "run the same command again to start over (`paper` reuses the runs it "
-                                         "finished)"), file=sys.stderr)
+        print(signals.message(PROG, exc, "run the same command again to start over (`paper` and `sweep` reuse "
+                                         "the runs they finished)"), file=sys.stderr)
         return signals.exit_code(exc)
 
 

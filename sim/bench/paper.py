@@ -1,13 +1,13 @@
 """``legosm-bench paper``: the seed paper's comparison (LeGO-LOAM vs LeGO-LOAM-SM, Tables 1-5) on the bench.
 
 :func:`run_paper` bench-runs every (scene, configuration, seed) of :data:`SCENES` x :data:`CONFIGS` in parallel
-processes (the regression machinery: :func:`sim.bench.regress.run_job`), into ``OUT/runs/<scene>/<config>/seed<k>/``,
+processes (the regression machinery: :mod:`sim.bench.executors`), into ``OUT/runs/<scene>/<config>/seed<k>/``,
 then writes ``OUT/paper.md`` (the tables in the paper's layout beside its published values, the loop-closure
 comparison and an honest reading of every claim), ``OUT/figures/*.png`` (trajectories of every configuration
 per scene with their loops; the narrow corridor's grid with Table 4's rectangles) and ``OUT/paper.json`` (every
 number of the report). ``paper.md``, ``paper.json`` and the figures depend only on the seeds (the runs are
-deterministic); wall times go to ``OUT/timing.json``. A run folder whose ``<run>.job.json`` stamp (scenario text,
-seed, peers, overrides) matches is reused (an interrupted report resumes); ``force=True`` recomputes everything.
+deterministic); wall times go to ``OUT/timing.json``. A run folder whose ``job.json`` key (scenario, seed, peers,
+overrides) matches is reused (an interrupted report resumes); ``force=True`` recomputes everything.
 Each finished run drops its simulated scans and map keyframes (1.4 GB for the 215 s garage) unless
 ``keep_sequences``; everything the report reads stays.
 
@@ -96,70 +96,67 @@ PAPER = {
 }
 
 
-def _jobs(scenarios_dir: Path, out: Path, seeds, scenes, configs, peers_scene: str | None, peers: tuple):
-    """(path, seed, run_out, peers, overrides, (scene, config)) per run, longest scenario first."""
+def _jobs(scenarios_dir: Path, out: Path, seeds, scenes, configs, peers_scene: str | None, peers: tuple,
+          keep_sequences: bool):
+    """A :class:`sim.bench.executors.BenchJob` per run (tag ``scene/config``), longest scenario first."""
+    from sim.bench.executors import BULKY, BenchJob
     from sim.bench.scenario import load_scenario
 
     jobs = []
     for sc in scenes:
-        path = scenarios_dir / sc.file
-        duration = load_scenario(path).duration_s  # a missing or bad scenario fails before any run
+        base = load_scenario(scenarios_dir / sc.file)  # a missing or bad scenario fails before any run
         for cfg in configs:
             if sc.role not in cfg.roles:
                 continue
             p = tuple(peers) if (sc.key == peers_scene and cfg.key == "ours") else ()
             for s in seeds:
-                jobs.append((duration, (str(path), s, out / "runs" / sc.key / cfg.key / f"seed{s}", p,
-                                        cfg.slam_overrides(), (sc.key, cfg.key))))
-    jobs.sort(key=lambda j: -j[0])
-    return [j for _, j in jobs]
+                jobs.append(BenchJob(base.model_copy(update={"seed": s}),
+                                     str(out / "runs" / sc.key / cfg.key / f"seed{s}"), p, cfg.slam_overrides(),
+                                     tag=f"{sc.key}/{cfg.key}", prune=() if keep_sequences else BULKY))
+    jobs.sort(key=lambda j: -j.scenario.duration_s)
+    return jobs
 
 
 def run_paper(out, seeds, *, jobs: int = 2, scenarios_dir="scenarios", force: bool = False, progress: bool = True,
               keep_sequences: bool = False, console=None, peers: tuple = ("kiss-icp", "genz-icp"),
-              peers_scene: str | None = "corridor", scenes=SCENES, configs=CONFIGS) -> dict:
-    """Run the report's bench runs and write ``OUT/paper.md`` (see the module doc); returns the report dict."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
+              peers_scene: str | None = "corridor", scenes=SCENES, configs=CONFIGS, engine: str = "process",
+              address: str | None = None, max_retries: int = 3) -> dict:
+    """Run the report's bench runs and write ``OUT/paper.md`` (see the module doc); returns the report dict.
+    ``engine`` / ``address`` / ``max_retries``: where the runs execute (:mod:`sim.bench.executors`)."""
     from rich.console import Console
 
     from legosm.io.atomic import atomic_write_text
     from legosm.progress import ProgressBar
-    from sim.bench.regress import one_thread_env
+    from sim.bench.executors import finished_metrics, make_executor
 
     console = console or Console(stderr=True)
     out, scenarios_dir = Path(out), Path(scenarios_dir)
     if not scenarios_dir.is_dir():
         raise LegosmError(f"{scenarios_dir}: no scenarios folder (pass --scenarios DIR)")
-    all_jobs = _jobs(scenarios_dir, out, list(seeds), scenes, configs, peers_scene, peers)
+    all_jobs = _jobs(scenarios_dir, out, list(seeds), scenes, configs, peers_scene, peers, keep_sequences)
     out.mkdir(parents=True, exist_ok=True)
     metrics: dict = {}
     todo = []
     for job in all_jobs:
-        mfile, stamp = Path(job[2]) / "metrics.json", _job_stamp(job)
-        if not force and mfile.is_file() and _stamp_file(job).is_file() and _stamp_file(job).read_text() == stamp:
-            metrics[(*job[5], job[1])] = json.loads(mfile.read_text())
+        done = None if force else finished_metrics(job)
+        if done is not None:
+            metrics[(*job.tag.split("/"), job.scenario.seed)] = done
         else:
             todo.append(job)
     t0 = time.perf_counter()
     errors = {}
     if todo:
-        with one_thread_env(), ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=mp.get_context("spawn")) as \
-                pool, ProgressBar("paper", len(todo), enabled=progress, count="{task.completed:.0f}/{task.total:.0f}"
-                                  " runs", fields="{task.fields[last]}", console=console, last="") as bar:
-            futures = {pool.submit(_paper_job, j[:5], keep_sequences): j for j in todo}
-            for f in as_completed(futures):
-                j = futures[f]
-                _, seed, m, err = f.result()
-                key = (*j[5], seed)
-                if err:
-                    errors[key] = err
+        with make_executor(engine, jobs, address, max_retries) as ex, \
+                ProgressBar("paper", len(todo), enabled=progress, count="{task.completed:.0f}/{task.total:.0f}"
+                            " runs", fields="{task.fields[last]}", console=console, last="") as bar:
+            for r in ex.run(todo):
+                key = (*r.job.tag.split("/"), r.job.scenario.seed)
+                if r.error:
+                    errors[key] = r.error
                 else:
-                    metrics[key] = m
-                    atomic_write_text(_stamp_file(j), _job_stamp(j))
-                bar.update(advance=1, last=f"{j[5][0]}/{j[5][1]} seed {seed}: "
-                                           + ("error" if err else f"ATE {m['ate_rmse_m']:.3g} m"))
+                    metrics[key] = r.metrics
+                bar.update(advance=1, last=f"{r.job.label}: "
+                                           + ("error" if r.error else f"ATE {r.metrics['ate_rmse_m']:.3g} m"))
     wall = time.perf_counter() - t0
     if errors:
         lines = "; ".join(f"{s}/{c} seed {k}: {e}" for (s, c, k), e in sorted(errors.items()))
@@ -177,40 +174,6 @@ def run_paper(out, seeds, *, jobs: int = 2, scenarios_dir="scenarios", force: bo
                                                       indent=1) + "\n")
     report["wall_s"] = wall
     return report
-
-
-#: What a finished run keeps of its simulated sequence unless ``keep_sequences``: the scans and labels (about
-#: 0.7 GB per 100 s) and the map keyframes go; the sequence's description, stamps and truth stay.
-_PRUNED = ("sequence/scans", "sequence/labels", "map_keyframes.npz")
-
-
-def _paper_job(job, keep_sequences: bool):
-    """One report run in a worker: the bench run, then its bulky inputs removed (see ``_PRUNED``)."""
-    import shutil
-
-    from sim.bench.regress import run_job
-
-    res = run_job(job)
-    if not keep_sequences and res[2] is not None:
-        for rel in _PRUNED:
-            p = Path(job[2]) / rel
-            if p.is_dir():
-                shutil.rmtree(p)
-            else:
-                p.unlink(missing_ok=True)
-    return res
-
-
-def _stamp_file(job) -> Path:
-    return Path(job[2]).with_name(Path(job[2]).name + ".job.json")
-
-
-def _job_stamp(job) -> str:
-    """What a run folder was made from (scenario text, seed, peers, SLAM overrides): a run is reused only when
-    its stamp beside it is the same."""
-    path, seed, _, peers, overrides, _ = job
-    return json.dumps({"scenario": Path(path).read_text(), "seed": seed, "peers": list(peers),
-                       "overrides": overrides}, sort_keys=True)
 
 
 # ------------------------------------------------------------------------------------------------ numbers

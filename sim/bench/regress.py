@@ -1,7 +1,8 @@
 """Multi-seed regressions: every scenario x seed as a bench run, metrics combined per seed set, checked.
 
 ``regress(scenarios, seeds, out, jobs)`` runs :func:`sim.bench.run.run_bench` for each (scenario, seed) into
-``OUT/<scenario>/seed<k>/`` in ``jobs`` worker processes (one thread each), then per scenario and metric
+``OUT/<scenario>/seed<k>/`` on an executor of :mod:`sim.bench.executors` (``jobs`` local worker processes, one
+thread each, or Ray tasks), then per scenario and metric
 takes the median and the worst value over the seeds ("worst" = the largest error, or the smallest
 recall / precision / IoU / speed) and checks the scenario's ``expect`` thresholds, each on the statistic it
 names (``over: median | worst``). Writes ``OUT/summary.json`` and ``OUT/summary.md``. A run that raises
@@ -21,10 +22,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -33,10 +31,11 @@ import numpy as np
 from legosm.errors import LegosmError
 from legosm.metrics.registry import METRICS, badness, higher_is_better, summary_keys, timing_keys, worst
 from legosm.progress import ProgressBar
-from sim.bench.run import METRICS_FILE, Check, check_expect, fmt_value, json_safe, run_bench
+from sim.bench.executors import BenchJob, make_executor, one_thread_env, record_result
+from sim.bench.run import METRICS_FILE, Check, check_expect, fmt_value, json_safe
 from sim.bench.scenario import load_scenario
 
-__all__ = ["RegressResult", "Regression", "regress", "run_job", "one_thread_env", "compare_baseline", "baseline_doc", "SUMMARY_KEYS",
+__all__ = ["RegressResult", "Regression", "regress", "one_thread_env", "compare_baseline", "baseline_doc", "SUMMARY_KEYS",
            "HIGHER_IS_BETTER", "NOISE_MARGINS", "BASELINE_FORMAT"]
 
 BASELINE_FORMAT = "legosm-baseline/1"
@@ -48,7 +47,6 @@ TIMING_KEYS = timing_keys()
 SUMMARY_KEYS = summary_keys()
 #: Metrics where larger is better (their worst value over seeds is the smallest).
 HIGHER_IS_BETTER = higher_is_better()
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
 @dataclass
@@ -133,36 +131,7 @@ def load_baseline(path) -> dict:
     return doc
 
 
-def run_job(job) -> tuple[str, int, dict | None, str | None]:
-    """One bench run of a worker process: ``job`` = (scenario path, seed, run folder, peers, SLAM overrides);
-    returns (scenario name, seed, metrics or None, error text or None)."""
-    path, seed, run_out, peers, overrides = job
-
-    try:
-        sc = load_scenario(path)
-        res = run_bench(sc, run_out, seed=seed, progress=False, overwrite=True, peers=peers,
-                        slam_overrides=overrides)
-        return sc.name, seed, res.metrics, None
-    except Exception as exc:  # a failed run is a failed regression, reported with its cause
-        return Path(path).stem, seed, None, f"{type(exc).__name__}: {exc}"
-
-
 _worst = worst
-
-
-@contextmanager
-def one_thread_env():
-    """Thread-count variables set to 1 while worker processes start (they inherit them: one core per run)."""
-    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-    os.environ.update({k: "1" for k in _THREAD_VARS})
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 def _stats(metric: str, raw: list) -> dict:
@@ -174,41 +143,43 @@ def _stats(metric: str, raw: list) -> dict:
 
 def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1, progress: bool = True,
             console=None, peers: tuple = (), slam_overrides: dict | None = None, baseline=None,
-            write_baseline=None) -> RegressResult:
+            write_baseline=None, engine: str = "process", address: str | None = None,
+            max_retries: int = 3) -> RegressResult:
     """Run and check every scenario (paths) x seed; see the module doc. ``peers`` run in every bench run;
     ``slam_overrides`` (nested dict) changes the SLAM config of every run; ``baseline`` (path) compares;
-    ``write_baseline`` (path) stores this regression as a baseline."""
+    ``write_baseline`` (path) stores this regression as a baseline. ``engine`` / ``address`` / ``max_retries``
+    choose where the runs execute (:mod:`sim.bench.executors`: ``jobs`` local processes, or Ray)."""
     from rich.console import Console
 
     from legosm.io.atomic import atomic_write_text
 
-    console = console or Console(stderr=True)
+    console = console or Console(stderr=True, soft_wrap=True)  # a log line per run is not wrapped
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     loaded = {Path(p): load_scenario(p) for p in scenarios}  # bad files fail before any run starts
     base = load_baseline(baseline) if baseline is not None else None
-    if slam_overrides:
-        from legosm.config import LegoSMConfig
-
-        LegoSMConfig().with_overrides(slam_overrides, source="--set")  # a bad override fails before any run
     names = {p: sc.name for p, sc in loaded.items()}
     if len(set(names.values())) != len(names):
         raise ValueError("two scenarios share a name; their run folders would collide")
-    jobs_list = [(str(p), s, out / names[p] / f"seed{s}", tuple(peers), slam_overrides or None)
-                 for p in loaded for s in seeds]
+    for sc in loaded.values():  # the scenario's slam: block and the overrides together, before any run
+        sc.slam_config(slam_overrides)
+    jobs_list = [BenchJob(sc.model_copy(update={"seed": s}), str(out / sc.name / f"seed{s}"), tuple(peers),
+                          slam_overrides or None) for sc in loaded.values() for s in seeds]
     results: dict[tuple[str, int], tuple[dict | None, str | None]] = {}
     t0 = time.perf_counter()
-    import multiprocessing as mp
-
-    with one_thread_env(), ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=mp.get_context("spawn")) as pool, \
+    with make_executor(engine, jobs, address, max_retries) as ex, \
             ProgressBar("regress", len(jobs_list), enabled=progress, count="{task.completed:.0f}/{task.total:.0f}"
                         " runs", fields="{task.fields[last]}", console=console, last="") as bar:
-        futures = [pool.submit(run_job, j) for j in jobs_list]
-        for f in as_completed(futures):
-            name, seed, metrics, err = f.result()
-            results[(name, seed)] = (metrics, err)
-            done = "error" if err else f"ATE {fmt_value(metrics['ate_rmse_m'])} m"
+        if progress:
+            console.print(f"regress: {len(jobs_list)} runs on {ex.describe()}")
+        for k, r in enumerate(ex.run(jobs_list), 1):
+            record_result(r)
+            name, seed = r.job.scenario.name, r.job.scenario.seed
+            results[(name, seed)] = (r.metrics, r.error)
+            done = "error" if r.error else f"ATE {fmt_value(r.metrics['ate_rmse_m'])} m"
             bar.update(advance=1, last=f"{name} seed {seed}: {done}")
+            if progress and not console.is_terminal:  # a log: one line per finished run
+                console.print(f"[{k}/{len(jobs_list)}] {name} seed {seed}: {done} ({r.wall_s:.0f} s)")
     summary = {}
     for p, sc in loaded.items():
         runs = {s: results[(sc.name, s)] for s in seeds}

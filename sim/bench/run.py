@@ -358,7 +358,6 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
     ``slam_overrides`` (nested dict of SLAM config sections) is merged over the scenario's SLAM settings."""
     from rich.console import Console
 
-    from legosm.config import LegoSMConfig
     from legosm.io.atomic import atomic_dir, atomic_write_text
     from legosm.io.mapserver import write_map_server
     from legosm.io.sequence import SequenceReader
@@ -381,12 +380,12 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
             summary = simulate(sc, tmp / "sequence", progress=progress)
         seq = SequenceReader(tmp / "sequence")
         gt = seq.ground_truth
-        cfg = LegoSMConfig().with_overrides({"loop": {"method": sc.slam.loop_method}})
-        cfg = cfg.with_overrides(slam_overrides, source="--set")
+        cfg = sc.slam_config(slam_overrides)
         with phase("slam", spinner=False):
             res = run_slam(seq, tmp / "slam", cfg, progress=progress, initial_pose=gt.poses[0],
                            extra_config={"initial_pose": "ground truth (bench)", "scenario": sc.name,
-                                         "seed": sc.seed})
+                                         "seed": sc.seed, "overrides": {"scenario": sc.slam.overrides(),
+                                                                        "command_line": slam_overrides or {}}})
             _move_up(tmp / "slam", tmp)
         with phase("truth"):
             truth = None
@@ -401,7 +400,7 @@ def run_bench(scenario, out: str | Path, *, seed: int | None = None, rerun: bool
             write_tum(tmp / "ground_truth.tum", art["gt"])  # the truth of every trajectory row
             atomic_write_text(tmp / "truth_loops.csv", art["pairs"].to_csv())
             metrics.update({"scenario": sc.name, "world": sc.world, "seed": sc.seed,
-                            "sim_seconds": summary.sim_seconds, "loop_method": sc.slam.loop_method})
+                            "sim_seconds": summary.sim_seconds, "loop_method": cfg.loop.method})
         if sc.faults.active:
             with phase("clean twin"):
                 metrics.update(clean_twin_metrics(sc, tmp / "clean", cfg, metrics["ate_rmse_m"]))
@@ -491,7 +490,7 @@ def report_md(sc, metrics: dict, checks: list[Check], figures: list[str]) -> str
     """The run's report: verdict, metric tables (with peers as columns), Table 4 dimensions, figures."""
     verdict = "PASS" if all(c.passed for c in checks) else "FAIL"
     lines = [f"# Bench run: {sc.name} (seed {sc.seed})", "", sc.description or "", "",
-             f"World `{sc.world}`, loop method `{sc.slam.loop_method}`, {metrics.get('scans')} scans, "
+             f"World `{sc.world}`, loop method `{metrics.get('loop_method')}`, {metrics.get('scans')} scans, "
              f"{fmt_value(metrics.get('sim_seconds'))} s simulated. Trajectory and map scores use the "
              f"{ALIGNMENT_NOTE}; unaligned ATE and the `_as_built` map scores use the map as built, anchored at the "
              "true first pose.", ""]

@@ -1,7 +1,8 @@
 """Scenario files (``scenarios/*.yaml``): the strict schema and its loader.
 
 A scenario names a world, a seed, a duration, the robot's route, the LiDAR model
-and its imperfections, the pedestrians, the sensor faults, the SLAM loop-closure method and the pass
+and its imperfections, the pedestrians, the sensor faults, the SLAM configuration (any field of
+:class:`legosm.config.LegoSMConfig`) and the pass
 thresholds on ``metrics.json`` keys (ARCHITECTURE.md §6, §7).
 
 Every model forbids unknown keys and is frozen, at every level; cross-field
@@ -34,9 +35,11 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from legosm.config import LegoSMConfig
 from legosm.errors import ConfigError, ScenarioError
 from legosm.metrics.registry import expect_keys, worst
 from legosm.metrics.registry import metric as _metric
+from legosm.presets import preset_names, preset_overrides
 from legosm.sensors import SENSOR_PRESETS, SensorSpec, sensor_preset
 from legosm.strict_yaml import Float, Int, Str, apply_overrides, format_errors, read_yaml_file
 from legosm.strict_yaml import StrictModel as _Strict
@@ -196,10 +199,42 @@ class PedestrianGroup(_Strict):
         return (self.speed_mps, self.speed_mps)
 
 
-class SlamConfig(_Strict):
-    """SLAM settings a scenario may choose."""
+class SlamConfig(LegoSMConfig):
+    """The scenario's SLAM configuration: any subset of :class:`legosm.config.LegoSMConfig` (same sections,
+    keys and checks), a ``preset`` under it, and ``loop_method``, a shorthand for ``loop.method``.
 
-    loop_method: Literal["none", "euclidean", "segmatch", "both"] = "both"
+    Only what the file sets counts (:meth:`overrides`); the rest is the default. The command line's
+    ``--preset`` / ``--set`` go on top (:meth:`Scenario.slam_config`)."""
+
+    loop_method: Literal["none", "euclidean", "segmatch", "both"] | None = None
+    preset: Literal[tuple(preset_names())] | None = None  # type: ignore[valid-type]
+
+    @model_validator(mode="after")
+    def _check_resolved(self):
+        over = self.overrides()
+        if self.loop_method is not None and "loop" in self.model_fields_set and \
+                "method" in self.loop.model_fields_set and self.loop.method != self.loop_method:
+            raise _cross("loop_method", f"{self.loop_method!r} contradicts loop.method {self.loop.method!r}; "
+                                        "give one of them")
+        try:
+            LegoSMConfig().with_overrides(over, source="slam")
+        except ConfigError as exc:  # a check across sections, with the preset's fields in
+            raise _cross("", _first_line(str(exc)).removeprefix("slam: ")) from None
+        return self
+
+    def overrides(self) -> dict:
+        """The nested override dict the scenario sets: the preset's fields, ``loop_method``, then every key
+        the file gives."""
+        from legosm.strict_yaml import merge_into
+
+        tree = preset_overrides(self.preset) if self.preset else {}
+        if self.loop_method is not None:
+            merge_into(tree, {"loop": {"method": self.loop_method}})
+        given = self.model_dump(exclude_unset=True, mode="json")
+        given.pop("loop_method", None)
+        given.pop("preset", None)
+        merge_into(tree, given)
+        return tree
 
 
 class Threshold(_Strict):
@@ -323,12 +358,21 @@ class Scenario(_Strict):
             where = str(self._source_file) if self._source_file else "<scenario>"
             raise ScenarioError(f"{where}: lidar: {_first_line(str(exc))}") from exc
 
+    def slam_config(self, overrides: dict | None = None, source: str = "--set") -> LegoSMConfig:
+        """The SLAM config of a run: defaults, the ``slam:`` block (:meth:`SlamConfig.overrides`), then
+        ``overrides`` (a nested dict: the command line's preset and ``--set``), validated strictly."""
+        where = f"{self._source_file}: slam" if self._source_file else "scenario slam"
+        return LegoSMConfig().with_overrides(self.slam.overrides(), source=where) \
+            .with_overrides(overrides, source=source)
+
     def to_yaml(self, path: str | Path | None = None) -> str:
         """The resolved scenario (every default filled in) as YAML; written to ``path`` if given."""
         header = f"# resolved scenario {self.name!r}"
         if self._source_file is not None:
             header += f" (from {self._source_file})"
-        text = header + "\n" + yaml.dump(self.model_dump(mode="json"), Dumper=_Dumper, sort_keys=False,
+        data = self.model_dump(mode="json")
+        data["slam"] = self.slam.model_dump(mode="json", exclude_unset=True)  # what it sets, not the defaults
+        text = header + "\n" + yaml.dump(data, Dumper=_Dumper, sort_keys=False,
                                          default_flow_style=False, allow_unicode=True)
         if path is not None:
             Path(path).write_text(text, encoding="utf-8")

@@ -207,10 +207,12 @@ def score_maps(products, truth: MapTruth, band_m) -> dict:
 
 def aligned_keyframes(keyframes, trajectory, ground_truth):
     """``keyframes`` moved by the SE(3) Umeyama transform of ``trajectory`` onto ``ground_truth`` (as ATE's
-    ``evo_ape -a``): the transform comes from the trajectory, never from the map. Returns (keyframes, T)."""
-    from legosm.metrics.trajectory import umeyama
+    ``evo_ape -a``, with each pose's axes at a 0.1 m lever: :func:`legosm.metrics.trajectory.umeyama_poses`, so a
+    straight or static run's roll about its line comes from its orientations, not its position noise): the
+    transform comes from the trajectory, never from the map. Returns (keyframes, T)."""
+    from legosm.metrics.trajectory import umeyama_poses
 
-    T = umeyama(trajectory.positions_xyz, ground_truth.positions_xyz)
+    T = umeyama_poses(trajectory.poses, ground_truth.poses)
     return keyframes.with_poses(T @ keyframes.T_world_lidar), T
 
 

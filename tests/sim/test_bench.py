@@ -169,3 +169,19 @@ def test_regress_rejects_a_bad_baseline_and_a_bad_override(tmp_path, capsys):
     assert main(["regress", str(sc), "--seeds", "1", "--out", str(tmp_path / "r"), "--set", "mapping.nope=1",
                  "--quiet"]) == 1
     assert "--set: mapping.nope: unknown key; valid keys:" in capsys.readouterr().err
+
+
+def test_run_resolves_the_scenario_slam_block_under_the_command_line(tmp_path):
+    sc = tmp_path / "cfg.yaml"
+    sc.write_text(yaml.safe_dump({**TINY, "slam": {"loop_method": "none", "mapping": {"keyframe_distance_m": 0.5,
+                                                                                      "knn": 6}}}))
+    out = tmp_path / "run"
+    assert main(["run", str(sc), "--out", str(out), "--quiet", "--set", "mapping.knn=7"]) == 0
+    doc = yaml.safe_load((out / "config.yaml").read_text())
+    cfg = doc["slam"]
+    assert cfg["mapping"]["keyframe_distance_m"] == 0.5 and cfg["mapping"]["knn"] == 7  # --set wins
+    assert cfg["loop"]["method"] == "none" and cfg["odometry"]["max_iterations"] == 25  # the rest: defaults
+    assert doc["overrides"] == {"scenario": {"loop": {"method": "none"},
+                                             "mapping": {"keyframe_distance_m": 0.5, "knn": 6}},
+                                "command_line": {"mapping": {"knn": 7}}}
+    assert json.loads((out / "metrics.json").read_text())["loop_method"] == "none"

@@ -98,7 +98,8 @@ def test_minimal_file_gets_every_default(tmp_path):
     assert li.model == "vlp16" and li.rate_hz is None and li.min_range_m is None and li.max_range_m is None
     assert (li.noise_sigma_m, li.noise_clip_m, li.grazing_dropout_deg, li.dropout_prob) == (0.01, 0.02, 88.0, 0.0)
     assert li.distortion is True and li.backend == "embree"
-    assert s.pedestrians == () and s.slam.loop_method == "both" and s.expect == {}
+    assert s.pedestrians == () and s.slam.loop_method is None and s.slam_config().loop.method == "both"
+    assert s.slam.overrides() == {} and s.expect == {}
     assert s.sensor_spec() == SENSOR_PRESETS["vlp16"]
 
 
@@ -290,6 +291,16 @@ def test_first_error_by_line_is_reported(tmp_path):
         ("pedestrians:\n  - path: [[0, 0], [1, 1]]\n    height_m: 2.5\n", 5, "pedestrians[0].height_m",
          "must be <= 2.2"),
         ("slam:\n  loop_method: icp\n", 4, "slam.loop_method", "valid: none, euclidean, segmatch, both"),
+        ("slam:\n  mapping:\n    keyframe_distance_m: -1.0\n", 5, "slam.mapping.keyframe_distance_m",
+         "must be > 0"),
+        ("slam:\n  mapping:\n    keyframe_distanc_m: 1.0\n", 5, "slam.mapping.keyframe_distanc_m",
+         "unknown key; valid keys: interval_s, keyframe_distance_m"),
+        ("slam:\n  odometry: 3\n", 4, "slam.odometry", "must be a mapping"),
+        ("slam:\n  preset: lego\n", 4, "slam.preset", "valid: default, lego-loam, lego-loam-sm"),
+        ("slam:\n  loop_method: none\n  loop:\n    method: both\n", 4, "slam.loop_method",
+         "contradicts loop.method 'both'"),
+        ("slam:\n  maps:\n    grid:\n      resolution_m: 0.3\n", 5, "slam.maps",
+         "maps.grid.resolution_m must equal maps.octomap.resolution_m"),
         ("expect:\n  ate_rmse: {max: 1}\n", 4, "expect.ate_rmse", "unknown metric 'ate_rmse'"),
         ("expect:\n  ate_rmse_m: {over: worst}\n", 4, "expect.ate_rmse_m", "give min, max or both"),
         ("expect:\n  ate_rmse_m:\n    min: 2\n    max: 1\n", 6, "expect.ate_rmse_m.max", "must be >= min"),
@@ -391,3 +402,31 @@ def test_sensor_spec_partial_override(tmp_path):
     spec = s.sensor_spec()
     assert spec.max_range_m == 50.0 and spec.min_range_m == SENSOR_PRESETS["os1-64"].min_range_m
     assert spec.rate_hz == SENSOR_PRESETS["os1-64"].rate_hz and spec.rings == 64
+
+
+def test_slam_block_overrides_any_config_field_over_its_preset(tmp_path):
+    from legosm.presets import preset_config
+
+    p = tmp_path / "s.yaml"
+    p.write_text("world: alpha\nduration_s: 2.0\nslam:\n  preset: lego-loam\n  loop_method: none\n"
+                 "  mapping:\n    knn: 6\n  odometry:\n    max_iterations: 12\n")
+    s = load_scenario(p)
+    cfg = s.slam_config()
+    ref = preset_config("lego-loam")
+    assert cfg.mapping.knn == 6 and cfg.odometry.max_iterations == 12 and cfg.loop.method == "none"
+    assert cfg.mapping.surf_leaf_m == ref.mapping.surf_leaf_m == 0.4  # the preset's other fields stay
+    # the command line goes on top; the round trip keeps only what the file set (not the defaults)
+    assert s.slam_config({"mapping": {"knn": 9}}).mapping.knn == 9
+    again = load_scenario(_write(tmp_path, s.to_yaml(), "again.yaml"))
+    assert again.slam_config() == cfg and "surf_leaf_m" not in s.to_yaml()
+    # a scenario without a slam block runs the defaults
+    from legosm.config import LegoSMConfig
+
+    assert load_scenario(_write(tmp_path, "world: alpha\nduration_s: 2.0\n", "plain.yaml")).slam_config() \
+        == LegoSMConfig()
+
+
+def _write(tmp_path, text, name):
+    p = tmp_path / name
+    p.write_text(text)
+    return p

@@ -134,3 +134,22 @@ def test_empty_inputs_give_empty_or_all_false_masks():
     assert fit.ground.shape == (0,) and fit.ground.dtype == bool and fit.piece.shape == (0,)
     fit = fit_ground(np.zeros((5, 3)), np.zeros((0, 3)))
     assert fit.ground.shape == (5,) and not fit.ground.any()
+
+
+def test_a_sparse_floor_between_tall_walls_is_not_lifted_onto_their_bases():
+    """One scan's floor in a 3 m corridor: a few metres of sparse floor returns, dense walls to 3 m. The seeds
+    (LPR + 0.4 m) are mostly wall bases and pull the plane 0.13 m up, off the floor; the refit from the lowest
+    band finds the floor (loop corridor, 2 s run: no ground at all before)."""
+    rng = np.random.default_rng(3)
+    floor = np.c_[rng.uniform(-6, 6, 600), rng.uniform(-1.4, 1.4, 600), rng.normal(0.0, 0.005, 600)]
+    walls = []
+    for y in (-1.5, 1.5):
+        n = 6000
+        walls.append(np.c_[rng.uniform(-6, 6, n), np.full(n, y) + rng.normal(0, 0.005, n), rng.uniform(0, 3.0, n)])
+    xyz = np.concatenate([floor, *walls])
+    route = np.array([[-0.5, 0.0, 0.7], [0.5, 0.0, 0.7]])
+    fit = fit_ground(xyz, route, GroundPlaneConfig())
+    n, d = fit.planes[0, :3], fit.planes[0, 3]
+    assert n[2] > 0.999 and abs(d) < 0.05  # the floor plane z = 0 (the wall bases within distance_m lift it a little)
+    assert fit.ground[:600].mean() > 0.99  # every floor point is ground
+    assert fit.ground[600:].mean() < 0.06  # the walls only up to distance_m above it (0.16 of 3 m)
