@@ -531,10 +531,13 @@ def main(argv=None) -> int:
     except OSError as e:  # permission denied, disk full, ...: still one line, no traceback
         print(f"legosm: error: {_one_line(e)}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt as e:
-        print(signals.message("legosm", e, "run the same command again to start over (a SLAM run restarts from "
-                                           "its first scan)"), file=sys.stderr)
-        return signals.exit_code(e)
+    except (KeyboardInterrupt, SystemError) as e:
+        ki = signals.interruption(e)
+        if ki is None:
+            raise
+        print(signals.message("legosm", ki, "run the same command again to start over (a SLAM run restarts from "
+                                            "its first scan)"), file=sys.stderr)
+        return signals.exit_code(ki)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import signal
 
-__all__ = ["Interrupted", "install", "exit_code", "message"]
+__all__ = ["Interrupted", "install", "exit_code", "message", "interruption"]
 
 
 class Interrupted(KeyboardInterrupt):
@@ -32,6 +32,19 @@ def install() -> None:
     inherits SIGINT ignored, and Python then installs no handler, so ``kill -INT`` would do nothing."""
     signal.signal(signal.SIGTERM, _raise)
     signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def interruption(exc: BaseException) -> KeyboardInterrupt | None:
+    """The KeyboardInterrupt / :class:`Interrupted` behind ``exc``, if any: a signal that arrives while a C
+    extension calls back into Python (numba unpickling a cached kernel at start-up) comes out as a SystemError
+    whose cause chain holds it."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 def exit_code(exc: KeyboardInterrupt) -> int:

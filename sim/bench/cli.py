@@ -609,10 +609,13 @@ def main(argv=None) -> int:
     except OSError as exc:  # permission denied, disk full, ...: still one line, no traceback
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt as exc:
-        print(signals.message(PROG, exc, "run the same command again to start over (`paper` and `sweep` reuse "
-                                         "the runs they finished)"), file=sys.stderr)
-        return signals.exit_code(exc)
+    except (KeyboardInterrupt, SystemError) as exc:
+        ki = signals.interruption(exc)
+        if ki is None:
+            raise
+        print(signals.message(PROG, ki, "run the same command again to start over (`paper` and `sweep` reuse "
+                                        "the runs they finished)"), file=sys.stderr)
+        return signals.exit_code(ki)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -215,3 +215,20 @@ def test_the_bundled_sweeps_load():
     assert {"keyframe_distance", "corridors_short"} <= set(plans)
     kd = plans["keyframe_distance"]
     assert len(kd.configs) == 2 and len(kd.file.seed_list) == 3 and all(s.expect for s in kd.scenarios)
+
+
+def test_a_result_from_a_worker_without_the_shared_folder_is_recorded_here(tmp_path):
+    """A worker on another machine wrote its run folder on its own disk: the driver keeps the metrics it got back
+    through the object store, so the sweep's tables and its resume work."""
+    from sim.bench.executors import BenchJob, JobResult, finished_metrics, record_result
+    from sim.bench.scenario import scenario_from_dict
+
+    sc = scenario_from_dict({k: v for k, v in MOVING.items()}, source="moving")
+    job = BenchJob(sc, str(tmp_path / "runs" / "c" / "moving" / "seed0"), (), {"mapping": {"knn": 6}}, tag="c")
+    assert finished_metrics(job) is None
+    record_result(JobResult(job, {"ate_rmse_m": 0.01, "scenario": "moving"}, None, host="far-away"))
+    assert finished_metrics(job) == {"ate_rmse_m": 0.01, "scenario": "moving"}
+    doc = json.loads((Path(job.out) / "job.json").read_text())
+    assert doc["remote"] and doc["host"] == "far-away" and doc["key"] == job.key()
+    other = BenchJob(sc, job.out, (), {"mapping": {"knn": 7}}, tag="c")  # another configuration, same folder
+    assert finished_metrics(other) is None
