@@ -51,10 +51,10 @@ def umeyama(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
 
 def umeyama_poses(src: np.ndarray, dst: np.ndarray, lever_m: float = 0.1) -> np.ndarray:
     """(4, 4) rigid T fitting (N, 4, 4) poses ``src`` onto ``dst``: :func:`umeyama` on the positions plus, per
-    pose, the points ``lever_m`` along its x, y and z axes. The positions of a straight or static trajectory leave
-    the rotation about its line free (Umeyama fits it to noise: 0.8 deg of roll on a 22 m garage straight); the
-    axes fix it. With ``lever_m`` = 0.1 m a trajectory spread over metres is aligned by its positions (the axes
-    weigh as a 0.1 m spread)."""
+    pose, the points ``lever_m`` along its x, y and z axes. The positions of a static trajectory (or one along a
+    perfect line) leave the rotation (about the line) free, and Umeyama fits it to noise; the axes fix it. With
+    ``lever_m`` = 0.1 m a trajectory spread over metres is aligned mostly by its positions (the axes weigh as a
+    0.1 m spread), but not exactly as by :func:`umeyama`."""
     src, dst = np.asarray(src, float), np.asarray(dst, float)
     if src.shape != dst.shape or src.ndim != 3 or src.shape[1:] != (4, 4):
         raise TrajectoryError(f"umeyama_poses needs two (N, 4, 4) arrays, got {src.shape} and {dst.shape}")

@@ -205,14 +205,27 @@ def score_maps(products, truth: MapTruth, band_m) -> dict:
     return out
 
 
+#: The true positions must spread at least this far (m, standard deviation) in a second direction for their SE(3)
+#: alignment to fix the rotation; a static or perfectly straight run's is fixed by its orientations instead.
+MIN_ALIGN_SPREAD_M = 0.001
+
+
 def aligned_keyframes(keyframes, trajectory, ground_truth):
     """``keyframes`` moved by the SE(3) Umeyama transform of ``trajectory`` onto ``ground_truth`` (as ATE's
-    ``evo_ape -a``, with each pose's axes at a 0.1 m lever: :func:`legosm.metrics.trajectory.umeyama_poses`, so a
-    straight or static run's roll about its line comes from its orientations, not its position noise): the
-    transform comes from the trajectory, never from the map. Returns (keyframes, T)."""
-    from legosm.metrics.trajectory import umeyama_poses
+    ``evo_ape -a``): the transform comes from the trajectory, never from the map. Returns (keyframes, T).
 
-    T = umeyama_poses(trajectory.poses, ground_truth.poses)
+    When the true positions do not determine the rotation (a static run, or one along a perfect line: their second
+    spread < :data:`MIN_ALIGN_SPREAD_M`), the positions' Umeyama rotation is noise (a static 1.5 s run's map came out
+    tilted until it had no floor); then the poses' axes join the fit (:func:`legosm.metrics.trajectory.
+    umeyama_poses`)."""
+    from legosm.metrics.trajectory import umeyama, umeyama_poses
+
+    p = ground_truth.positions_xyz
+    spread = np.linalg.svd(p - p.mean(axis=0), compute_uv=False) / np.sqrt(max(len(p), 1)) if len(p) else [0, 0]
+    if len(p) >= 3 and spread[1] >= MIN_ALIGN_SPREAD_M:
+        T = umeyama(trajectory.positions_xyz, p)
+    else:
+        T = umeyama_poses(trajectory.poses, ground_truth.poses)
     return keyframes.with_poses(T @ keyframes.T_world_lidar), T
 
 

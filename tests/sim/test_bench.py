@@ -185,3 +185,34 @@ def test_run_resolves_the_scenario_slam_block_under_the_command_line(tmp_path):
                                              "mapping": {"keyframe_distance_m": 0.5, "knn": 6}},
                                 "command_line": {"mapping": {"knn": 7}}}
     assert json.loads((out / "metrics.json").read_text())["loop_method"] == "none"
+
+
+def test_the_map_of_a_static_run_is_aligned_by_its_orientations():
+    """A static robot's positions do not fix the rotation of their Umeyama fit (it is noise): the map's SE(3)
+    alignment then takes the poses' axes, and stays level; a moving run keeps evo's position-only alignment."""
+    import numpy as np
+
+    from legosm.lie import se3_exp
+    from legosm.metrics.trajectory import umeyama
+    from legosm.types import Trajectory
+    from sim.truth.map_scoring import aligned_keyframes
+
+    class Keyframes:
+        T_world_lidar = np.eye(4)[None]
+
+        def with_poses(self, T):
+            return T
+
+    rng = np.random.default_rng(0)
+    stamps = np.arange(20) * 0.1
+    gt = Trajectory(stamps, np.stack([se3_exp(np.r_[rng.normal(0, 5e-7, 3), 0, 0, 0]) for _ in stamps]))  # as simulated
+    jitter = np.stack([se3_exp(np.r_[rng.normal(0, 3e-4, 3), rng.normal(0, 1e-4, 3)]) for _ in stamps])
+    est = Trajectory(stamps, jitter)
+    noise_only = umeyama(est.positions_xyz, gt.positions_xyz)
+    assert np.degrees(np.arccos((np.trace(noise_only[:3, :3]) - 1) / 2)) > 5  # position-only: any rotation
+    _, T = aligned_keyframes(Keyframes(), est, gt)
+    assert np.degrees(np.arccos(min(1.0, (np.trace(T[:3, :3]) - 1) / 2))) < 0.1
+    moving = Trajectory(stamps, np.stack([se3_exp(np.r_[0.1 * k, 0.02 * np.sin(k), 0, 0, 0, 0.01 * k])
+                                          for k in range(20)]))
+    _, T = aligned_keyframes(Keyframes(), moving, moving)
+    np.testing.assert_allclose(T, umeyama(moving.positions_xyz, moving.positions_xyz), atol=1e-9)
