@@ -492,7 +492,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "and write OUT/results.csv + results.parquet (one row per run), OUT/summary.md "
                                     "(median / worst per configuration, ranking by the objective, per scenario), "
                                     "OUT/figures/ and OUT/runs/. Runs already finished in OUT are reused (resume); "
-                                    "exit 1 when a run failed. Example: legosm-bench sweep sweeps/keyframes.yaml "
+                                    "exit 1 when a run failed. Example: legosm-bench sweep sweeps/corridors_short.yaml "
                                     "--out runs/sweep --jobs 2 --engine ray")
     sw.add_argument("sweep", help="sweep YAML file (see sim/bench/sweep.py)")
     sw.add_argument("--out", required=True, help="output folder")

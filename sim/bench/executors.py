@@ -28,13 +28,13 @@ import time
 from collections.abc import Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from legosm.errors import LegosmError
 
 __all__ = ["BenchJob", "JobResult", "run_job", "finished_metrics", "record_result", "ProcessExecutor",
-           "RayExecutor", "make_executor", "one_thread_env", "ENGINES", "JOB_FORMAT", "THREAD_VARS", "BULKY"]
+           "RayExecutor", "make_executor", "run_with_progress", "one_thread_env", "ENGINES", "JOB_FORMAT", "THREAD_VARS", "BULKY"]
 
 JOB_FORMAT = "legosm-job/1"
 ENGINES = ("process", "ray")
@@ -86,7 +86,6 @@ class JobResult:
     wall_s: float = 0.0
     reused: bool = False
     recovered: int = 0
-    meta: dict = field(default_factory=dict)
 
 
 def _job_doc(job: BenchJob, host: str) -> dict:
@@ -153,6 +152,27 @@ def record_result(res: JobResult) -> None:
     atomic_write_text(out / METRICS_FILE, json.dumps(res.metrics, indent=1) + "\n")
     atomic_write_text(out / "job.json", json.dumps({**_job_doc(res.job, res.host), "remote": True}, indent=1)
                       + "\n")
+
+
+def run_with_progress(executor, jobs, *, label: str, console, progress: bool, done, header: str | None = None
+                      ) -> Iterator[JobResult]:
+    """Run ``jobs`` on the entered ``executor`` and yield each result as it finishes, recorded
+    (:func:`record_result`): a progress bar with the last run (``done(result)`` says how it ended) and, when the
+    console is a log rather than a terminal, one line per finished run; ``header`` printed first."""
+    from legosm.progress import ProgressBar
+
+    jobs = list(jobs)
+    with ProgressBar(label, len(jobs), enabled=progress, count="{task.completed:.0f}/{task.total:.0f} runs",
+                     fields="{task.fields[last]}", console=console, last="") as bar:
+        if progress and header:
+            console.print(header)
+        for k, r in enumerate(executor.run(jobs), 1):
+            record_result(r)
+            text = f"{r.job.label}: {done(r)}"
+            bar.update(advance=1, last=text)
+            if progress and not console.is_terminal:
+                console.print(f"[{k}/{len(jobs)}] {text} ({r.host}, {r.wall_s:.0f} s)")
+            yield r
 
 
 @contextmanager
@@ -241,9 +261,10 @@ class RayExecutor:
         return False
 
     def describe(self) -> str:
-        ray = self._ray
-        cpus = int(ray.cluster_resources().get("CPU", 0)) if ray is not None and self._started else "?"
-        nodes = len([n for n in ray.nodes() if n.get("Alive")]) if ray is not None and self._started else "?"
+        cpus = nodes = "?"
+        if self._started:
+            cpus = int(self._ray.cluster_resources().get("CPU", 0))
+            nodes = sum(1 for n in self._ray.nodes() if n.get("Alive"))
         where = self.address or "local instance"
         return f"Ray ({where}): {cpus} CPU(s) on {nodes} node(s), task retries {self.max_retries}"
 

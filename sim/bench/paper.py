@@ -126,8 +126,7 @@ def run_paper(out, seeds, *, jobs: int = 2, scenarios_dir="scenarios", force: bo
     from rich.console import Console
 
     from legosm.io.atomic import atomic_write_text
-    from legosm.progress import ProgressBar
-    from sim.bench.executors import finished_metrics, make_executor
+    from sim.bench.executors import finished_metrics, make_executor, run_with_progress
 
     console = console or Console(stderr=True)
     out, scenarios_dir = Path(out), Path(scenarios_dir)
@@ -146,17 +145,14 @@ def run_paper(out, seeds, *, jobs: int = 2, scenarios_dir="scenarios", force: bo
     t0 = time.perf_counter()
     errors = {}
     if todo:
-        with make_executor(engine, jobs, address, max_retries) as ex, \
-                ProgressBar("paper", len(todo), enabled=progress, count="{task.completed:.0f}/{task.total:.0f}"
-                            " runs", fields="{task.fields[last]}", console=console, last="") as bar:
-            for r in ex.run(todo):
+        with make_executor(engine, jobs, address, max_retries) as ex:
+            for r in run_with_progress(ex, todo, label="paper", console=console, progress=progress,
+                                       done=lambda r: "error" if r.error else f"ATE {r.metrics['ate_rmse_m']:.3g} m"):
                 key = (*r.job.tag.split("/"), r.job.scenario.seed)
                 if r.error:
                     errors[key] = r.error
                 else:
                     metrics[key] = r.metrics
-                bar.update(advance=1, last=f"{r.job.label}: "
-                                           + ("error" if r.error else f"ATE {r.metrics['ate_rmse_m']:.3g} m"))
     wall = time.perf_counter() - t0
     if errors:
         lines = "; ".join(f"{s}/{c} seed {k}: {e}" for (s, c, k), e in sorted(errors.items()))

@@ -30,12 +30,11 @@ import numpy as np
 
 from legosm.errors import LegosmError
 from legosm.metrics.registry import METRICS, badness, higher_is_better, summary_keys, timing_keys, worst
-from legosm.progress import ProgressBar
-from sim.bench.executors import BenchJob, make_executor, one_thread_env, record_result
+from sim.bench.executors import BenchJob, make_executor, run_with_progress
 from sim.bench.run import METRICS_FILE, Check, check_expect, fmt_value, json_safe
 from sim.bench.scenario import load_scenario
 
-__all__ = ["RegressResult", "Regression", "regress", "one_thread_env", "compare_baseline", "baseline_doc", "SUMMARY_KEYS",
+__all__ = ["RegressResult", "Regression", "regress", "compare_baseline", "baseline_doc", "SUMMARY_KEYS",
            "HIGHER_IS_BETTER", "NOISE_MARGINS", "BASELINE_FORMAT"]
 
 BASELINE_FORMAT = "legosm-baseline/1"
@@ -167,19 +166,11 @@ def regress(scenarios: list, seeds: list[int], out: str | Path, *, jobs: int = 1
                           slam_overrides or None) for sc in loaded.values() for s in seeds]
     results: dict[tuple[str, int], tuple[dict | None, str | None]] = {}
     t0 = time.perf_counter()
-    with make_executor(engine, jobs, address, max_retries) as ex, \
-            ProgressBar("regress", len(jobs_list), enabled=progress, count="{task.completed:.0f}/{task.total:.0f}"
-                        " runs", fields="{task.fields[last]}", console=console, last="") as bar:
-        if progress:
-            console.print(f"regress: {len(jobs_list)} runs on {ex.describe()}")
-        for k, r in enumerate(ex.run(jobs_list), 1):
-            record_result(r)
-            name, seed = r.job.scenario.name, r.job.scenario.seed
-            results[(name, seed)] = (r.metrics, r.error)
-            done = "error" if r.error else f"ATE {fmt_value(r.metrics['ate_rmse_m'])} m"
-            bar.update(advance=1, last=f"{name} seed {seed}: {done}")
-            if progress and not console.is_terminal:  # a log: one line per finished run
-                console.print(f"[{k}/{len(jobs_list)}] {name} seed {seed}: {done} ({r.wall_s:.0f} s)")
+    with make_executor(engine, jobs, address, max_retries) as ex:
+        for r in run_with_progress(ex, jobs_list, label="regress", console=console, progress=progress,
+                                   header=f"regress: {len(jobs_list)} runs on {ex.describe()}",
+                                   done=lambda r: "error" if r.error else f"ATE {fmt_value(r.metrics['ate_rmse_m'])} m"):
+            results[(r.job.scenario.name, r.job.scenario.seed)] = (r.metrics, r.error)
     summary = {}
     for p, sc in loaded.items():
         runs = {s: results[(sc.name, s)] for s in seeds}

@@ -30,6 +30,7 @@ overrides). Numbers do not depend on the executor (:mod:`sim.bench.executors`); 
 """
 from __future__ import annotations
 
+import hashlib
 import itertools
 import json
 import math
@@ -55,9 +56,10 @@ from legosm.strict_yaml import (
     cross_error,
     first_line,
     format_errors,
+    line_of,
+    merge_into,
     read_yaml_file,
 )
-from legosm.strict_yaml import _line_of as line_of
 from sim.bench.peers import PEERS
 
 __all__ = ["SweepError", "SweepFile", "SweepConfig", "load_sweep", "run_sweep", "SweepResult"]
@@ -140,8 +142,8 @@ def _show(v) -> str:
     return json.dumps(v) if not isinstance(v, str) else v
 
 
-def _configs(sf: SweepFile) -> list[tuple[str, dict, dict]]:
-    """(name, params, flat overrides) of every configuration, named configs x grid combinations."""
+def _configs(sf: SweepFile) -> list[tuple[str, dict]]:
+    """(name, params: dotted key -> value) of every configuration, named configs x grid combinations."""
     keys = list(sf.grid)
     leaves = [k.rsplit(".", 1)[-1] for k in keys]
     short = leaves if len(set(leaves)) == len(leaves) else keys
@@ -150,7 +152,7 @@ def _configs(sf: SweepFile) -> list[tuple[str, dict, dict]]:
     for (cname, cset), combo in itertools.product(named, itertools.product(*(sf.grid[k] for k in keys))):
         grid = dict(zip(keys, combo))
         parts = ([cname] if cname else []) + [f"{s}={_show(v)}" for s, v in zip(short, combo)]
-        out.append((",".join(parts) or "default", {**cset, **grid}, {**cset, **grid}))
+        out.append((",".join(parts) or "default", {**cset, **grid}))
     return out
 
 
@@ -191,16 +193,10 @@ def load_sweep(path) -> SweepPlan:
             _check(base, {key: v}, scenarios, f"{where('grid', key, i)}: grid: {key}[{i}]")
     for j, c in enumerate(sf.configs):
         _check(base, c.set, scenarios, f"{where('configs', j, 'set', anchor='key')}: configs[{j}] ({c.name})")
-    for name, params, flat in _configs(sf):
-        from legosm.strict_yaml import merge_into
-
-        tree = json.loads(json.dumps(base))
-        merge_into(tree, _nested(flat, f"{label}: configuration {name}"))
-        _check(tree, {}, scenarios, f"{label}: configuration {name}")
+    for name, params in _configs(sf):
+        tree = _check(base, params, scenarios, f"{label}: configuration {name}")
         folder = _slug(name)
         if len(folder) > 100 or folder in seen:
-            import hashlib
-
             folder = folder[:80] + "-" + hashlib.sha256(name.encode()).hexdigest()[:8]
         seen[folder] = name
         configs.append(SweepConfig(folder, params, tree))
@@ -214,17 +210,17 @@ def _nested(flat: dict, where: str) -> dict:
         raise SweepError(f"{where}: {exc}") from None
 
 
-def _check(base: dict, flat: dict, scenarios, where: str) -> None:
-    """``base`` + ``flat`` (dotted keys) must give a valid SLAM config with every scenario's ``slam:``."""
-    from legosm.strict_yaml import merge_into
-
-    tree = json.loads(json.dumps(base))
+def _check(base: dict, flat: dict, scenarios, where: str) -> dict:
+    """The nested overrides ``base`` + ``flat`` (dotted keys), checked to give a valid SLAM config with every
+    scenario's ``slam:``."""
+    tree = json.loads(json.dumps(base))  # a deep copy
     merge_into(tree, _nested(flat, where))
     for sc in scenarios:
         try:
             sc.slam_config(tree, source=where)
         except ConfigError as exc:
             raise SweepError(first_line(str(exc))) from None
+    return tree
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -266,8 +262,7 @@ def run_sweep(sweep, out, *, engine: str = "process", jobs: int = 1, address: st
     from rich.console import Console
 
     from legosm.io.atomic import atomic_write_text
-    from legosm.progress import ProgressBar
-    from sim.bench.executors import finished_metrics, make_executor, record_result
+    from sim.bench.executors import finished_metrics, make_executor, run_with_progress
 
     plan = sweep if isinstance(sweep, SweepPlan) else load_sweep(sweep)
     executor = make_executor(engine, jobs, address, max_retries)  # a bad choice fails before anything is written
@@ -283,23 +278,17 @@ def run_sweep(sweep, out, *, engine: str = "process", jobs: int = 1, address: st
             todo.append(j)
     t0 = time.perf_counter()
     recovered = 0
+    obj = plan.file.objective.metric
     if todo:
-        with executor as ex, \
-                ProgressBar("sweep", len(todo), enabled=progress, count="{task.completed:.0f}/{task.total:.0f} runs",
-                            fields="{task.fields[last]}", console=console, last="") as bar:
-            if progress:
-                console.print(f"sweep {plan.name}: {len(all_jobs)} runs ({len(plan.configs)} configurations x "
-                              f"{len(plan.scenarios)} scenarios x {len(plan.file.seed_list)} seeds), "
-                              f"{len(all_jobs) - len(todo)} already finished; {ex.describe()}")
-            for k, r in enumerate(ex.run(todo), 1):
-                record_result(r)
+        with executor as ex:
+            header = (f"sweep {plan.name}: {len(all_jobs)} runs ({len(plan.configs)} configurations x "
+                      f"{len(plan.scenarios)} scenarios x {len(plan.file.seed_list)} seeds), "
+                      f"{len(all_jobs) - len(todo)} already finished; {ex.describe()}")
+            for r in run_with_progress(ex, todo, label="sweep", console=console, progress=progress, header=header,
+                                       done=lambda r: f"error: {r.error[:80]}" if r.error
+                                       else f"{obj} {_fmt(r.metrics.get(obj))}"):
                 recovered += r.recovered
                 results[r.job.out] = (r.metrics, r.error)
-                obj = plan.file.objective.metric
-                done = f"error: {r.error[:80]}" if r.error else f"{obj} {_fmt((r.metrics or {}).get(obj))}"
-                bar.update(advance=1, last=f"{r.job.label}: {done}")
-                if progress and not console.is_terminal:  # a log: one line per finished run
-                    console.print(f"[{k}/{len(todo)}] {r.job.label}: {done} ({r.host}, {r.wall_s:.0f} s)")
     wall = time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "sweep.yaml", _resolved_yaml(plan))
@@ -341,11 +330,12 @@ def _rows(plan: SweepPlan, jobs, results) -> list[dict]:
 
     keys = _metric_keys(plan)
     by_cfg = {c.name: c for c in plan.configs}
+    order = {c.name: i for i, c in enumerate(plan.configs)}
+    by_name = {s.name: s for s in plan.scenarios}
     rows = []
-    for j in sorted(jobs, key=lambda j: ([c.name for c in plan.configs].index(j.tag), j.scenario.name,
-                                         j.scenario.seed)):
+    for j in sorted(jobs, key=lambda j: (order[j.tag], j.scenario.name, j.scenario.seed)):
         m, err = results.get(j.out, (None, "not run"))
-        sc = next(s for s in plan.scenarios if s.name == j.scenario.name)
+        sc = by_name[j.scenario.name]
         row = {"config": j.tag, **{f"param.{k}": _cell(v) for k, v in by_cfg[j.tag].params.items()},
                "scenario": sc.name, "seed": j.scenario.seed, "error": err or "",
                "goals_met": (all(c.passed for c in check_expect(sc.expect, [m])) if sc.expect else None)
