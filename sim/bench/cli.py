@@ -3,8 +3,9 @@
 Commands: ``simulate`` (scenario -> sequence folder [+ ROS bag]), ``run`` (scenario -> simulate, SLAM,
 maps, truth, metrics, report; exit 1 when an ``expect`` threshold fails), ``regress`` (scenarios x seeds,
 median/worst checked), ``sweep`` (scenarios x seeds x SLAM-config grid, ranked; process pool or Ray), ``view`` (open a run's rerun recording), ``worlds`` (list bundled worlds),
-``worlds truth NAME`` (truth grid, object boxes, loop pairs), ``nav`` (A* + pure pursuit on a run's
-built grid, judged on its truth, optionally driven in MuJoCo), ``train-segmatch`` (SegMatch's random
+``worlds truth NAME`` (truth grid, object boxes, loop pairs), ``nav`` (A* + pure pursuit, and a trained
+policy, on a run's built grid or a map set, judged on the truth, optionally driven in MuJoCo), ``nav-maps``
+(bench runs -> a map set), ``train-nav`` (PPO on a map set), ``train-segmatch`` (SegMatch's random
 forest from simulated truth). Every known error is
 printed as one line ``legosm-bench: error: ...`` and exits 1.
 """
@@ -121,6 +122,23 @@ def _seeds(text: str) -> list[int]:
     if not seeds or min(seeds) < 0:
         raise LegosmError(f"--seeds: need at least one non-negative seed, got {text!r}")
     return seeds
+
+
+def _seed_filter(text: str, option: str = "--seeds") -> list[int]:
+    """Seeds that select maps: a list (3 or 0,2) or a range (0-2); unlike ``--seeds`` of runs, '3' is seed 3."""
+    try:
+        out = []
+        for part in (x.strip() for x in text.split(",") if x.strip()):
+            if "-" in part:
+                a, b = (int(v) for v in part.split("-", 1))
+                out.extend(range(a, b + 1))
+            else:
+                out.append(int(part))
+    except ValueError:
+        raise LegosmError(f"{option}: expected seeds (3, 0,2 or 0-2), got {text!r}") from None
+    if not out:
+        raise LegosmError(f"{option}: no seed in {text!r}")
+    return out
 
 
 def _default_scenarios() -> list[Path]:
@@ -241,15 +259,27 @@ def _cmd_nav(args) -> int:
     import math
     from dataclasses import asdict
 
+    import numpy as np
     from rich.progress import Progress
     from rich.table import Table
 
+    from legosm.errors import FormatError
     from legosm.io.atomic import atomic_write_text
     from sim.bench.run import json_safe
     from sim.nav.evaluate import closed_loop, evaluate_baseline, run_grids
 
     console = _console()
-    grid, truth, _ = run_grids(args.run)
+    policy = None
+    if args.policy:
+        from sim.nav.rl import NavPolicy
+
+        policy = NavPolicy(args.policy)
+    if args.crawler and policy is None:
+        print(f"{PROG}: nav: --crawler needs --policy (the A* drive in MuJoCo is --closed-loop)", file=sys.stderr)
+        return 2
+    if not (Path(args.run) / "grid.yaml").is_file() and Path(args.run).exists():
+        return _nav_map_set(args, policy, console)
+    grid, truth, run_metrics = run_grids(args.run)
     if truth is None:
         console.print(f"[yellow]{args.run}: no truth_grid.yaml: collisions are judged on the built grid[/]")
     with Progress(console=console, transient=True, disable=args.quiet) as bar:
@@ -257,6 +287,23 @@ def _cmd_nav(args) -> int:
         rep = evaluate_baseline(grid, truth, episodes=args.episodes, seed=args.seed,
                                 max_episode_steps=args.max_steps, speed_mps=args.speed, inflation_m=args.inflation,
                                 progress=lambda k, n, o: bar.update(task, completed=k))
+        pol = crawl = None
+        if policy is not None:
+            from sim.nav.evaluate import evaluate_policy, evaluate_policy_crawler
+
+            task_p = bar.add_task("policy", total=args.episodes)
+            pol = evaluate_policy(grid, truth, policy, episodes=args.episodes, seed=args.seed,
+                                  max_episode_steps=min(args.max_steps, 1000),
+                                  progress=lambda k, n, o: bar.update(task_p, completed=k))
+            if args.crawler:
+                world, wseed = run_metrics.get("world"), run_metrics.get("seed")
+                if not world or wseed is None:
+                    raise FormatError(f"{Path(args.run) / 'metrics.json'}: needs the fields 'world' and 'seed' "
+                                      "for --crawler")
+                task_c = bar.add_task("policy in MuJoCo (CrawlerNav-v0)", total=args.crawler)
+                crawl = evaluate_policy_crawler(world, int(wseed), grid, truth, policy, episodes=args.crawler,
+                                                seed=args.seed, physics_timestep_s=args.physics_timestep,
+                                                progress=lambda k, n, o: bar.update(task_c, completed=k))
         drives = []
         if args.closed_loop:
             task2 = bar.add_task("MuJoCo closed loop", total=args.closed_loop)
@@ -278,6 +325,21 @@ def _cmd_nav(args) -> int:
     if drives:
         ok = sum(d.ok for d in drives)
         t.add_row("MuJoCo: reached without contact", f"{ok} of {len(drives)}")
+    if pol is not None:
+        from sim.nav.evaluate import path_vs_reference
+
+        r = path_vs_reference(pol, rep)
+        for label, value in (("policy: success", pct(pol.success_rate)), ("policy: collision", pct(pol.collision_rate)),
+                             ("policy: timeout", pct(pol.rate("timeout"))),
+                             ("policy path / A* path, median", ratio(float(np.median(r)) if len(r) else None)),
+                             ("policy path / A* path, max", ratio(float(r.max()) if len(r) else None)),
+                             ("policy: wall", f"{pol.wall_s:.1f} s")):
+            t.add_row(label, value)
+    if crawl is not None:
+        n = len(crawl.episodes)
+        grid_ok = sum(e.outcome == "success" for e in pol.episodes[:n])
+        t.add_row("policy in MuJoCo: success", f"{sum(e.outcome == 'success' for e in crawl.episodes)} of {n} "
+                  f"(grid env, same episodes: {grid_ok} of {n})")
     console.print(t)
     for d in drives:
         if not d.ok:
@@ -286,14 +348,119 @@ def _cmd_nav(args) -> int:
     if args.json:
         out = rep.to_dict()
         out["closed_loop"] = [{**asdict(d), "ok": d.ok} for d in drives]
+        if pol is not None:
+            out["policy"] = {"path": str(policy.path), **pol.to_dict()}
+        if crawl is not None:
+            out["policy_crawler"] = crawl.to_dict()
         atomic_write_text(Path(args.json), json.dumps(json_safe(out), indent=1) + "\n")
-    if args.min_success is not None and summ["success_rate"] < args.min_success:
-        print(f"{PROG}: nav: success rate {summ['success_rate']:.3f} is below --min-success {args.min_success}",
+    gated = pol.success_rate if pol is not None else summ["success_rate"]
+    if args.min_success is not None and gated < args.min_success:
+        who = "policy" if pol is not None else "A*"
+        print(f"{PROG}: nav: {who} success rate {gated:.3f} is below --min-success {args.min_success}",
               file=sys.stderr)
         return 1
     if drives and not all(d.ok for d in drives) and args.min_success is not None:
         print(f"{PROG}: nav: {sum(not d.ok for d in drives)} MuJoCo drive(s) failed", file=sys.stderr)
         return 1
+    return 0
+
+
+def _nav_map_set(args, policy, console) -> int:
+    """``nav`` on a map set (or a folder of bench runs): per map A* (and the policy), the drift-aware report."""
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from sim.nav.drift import evaluate_map_set, summarize, write_drift_report
+    from sim.nav.map_set import load_map_set
+
+    entries = load_map_set(args.run, seeds=_seed_filter(args.seeds) if args.seeds else None,
+                           worlds=args.worlds.split(",") if args.worlds else None)
+    console.print(f"nav {args.run}: {len(entries)} maps x {args.episodes} episodes, seed {args.seed}"
+                  + (f", policy {policy.path}" if policy is not None else ""))
+    with Progress(console=console, transient=True, disable=args.quiet) as bar:
+        task = bar.add_task("maps", total=len(entries))
+        rows, details = evaluate_map_set(entries, policy=policy, episodes=args.episodes, seed=args.seed,
+                                         crawler_episodes=args.crawler, physics_timestep_s=args.physics_timestep,
+                                         progress=lambda k, n, name: bar.update(task, completed=k))
+    t = Table()
+    cols = ["map", "ATE m", "A* success"] + (["policy success", "collision", "path / A*"] if policy else [])
+    cols += ["MuJoCo (grid)"] if args.crawler else []
+    for c in cols:
+        t.add_column(c, justify="left" if c == "map" else "right")
+    f = lambda v, fmt: "n/a" if v is None else format(v, fmt)  # noqa: E731
+    for r in rows:
+        cells = [r["map"], f(r["ate_rmse_m"], ".3f"), f(r["astar_success"], ".2f")]
+        if policy:
+            cells += [f(r["policy_success"], ".2f"), f(r["policy_collision"], ".2f"),
+                      f(r["policy_vs_astar_median"], ".3f")]
+        if args.crawler:
+            cells += [f"{f(r['crawler_success'], '.2f')} ({f(r['crawler_grid_success'], '.2f')})"]
+        t.add_row(*cells)
+    console.print(t)
+    meta = {"source": str(args.run), "episodes": args.episodes, "seed": args.seed,
+            "policy": None if policy is None else str(policy.path)}
+    summ = write_drift_report(rows, details, args.out, meta=meta) if args.out else summarize(rows)
+    console.print("all maps: " + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
+                                            for k, v in summ.items() if v is not None))
+    if args.out:
+        console.print(f"wrote {args.out}/nav.csv, nav.json, success_vs_ate.png")
+    gated = summ["policy_success"] if policy is not None else summ["astar_success"]
+    if args.min_success is not None and gated < args.min_success:
+        print(f"{PROG}: nav: success rate {gated:.3f} over {len(rows)} maps is below --min-success "
+              f"{args.min_success}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_nav_maps(args) -> int:
+    from sim.nav.map_set import build_map_set
+
+    entries = build_map_set(args.sources, args.out, seeds=_seed_filter(args.seeds) if args.seeds else None,
+                            scenarios=args.scenarios.split(",") if args.scenarios else None,
+                            worlds=args.worlds.split(",") if args.worlds else None,
+                            configs=args.configs.split(",") if args.configs else None)
+    worlds = sorted({e.world for e in entries})
+    print(f"{args.out}: {len(entries)} maps ({', '.join(worlds)}); maps.yaml lists them with each run's ATE")
+    return 0
+
+
+def _cmd_train_nav(args) -> int:
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from sim.nav.map_set import load_map_set
+    from sim.nav.rl import TrainSettings, train_policy
+
+    console = _console()
+    train = load_map_set(args.maps, seeds=_seed_filter(args.seeds) if args.seeds else None,
+                         worlds=args.worlds.split(",") if args.worlds else None)
+    held = None
+    if args.eval_maps or args.eval_seeds or args.eval_worlds:
+        eval_seeds = _seed_filter(args.eval_seeds, "--eval-seeds") if args.eval_seeds else None
+        held = load_map_set(args.eval_maps or args.maps, seeds=eval_seeds,
+                            worlds=args.eval_worlds.split(",") if args.eval_worlds else None)
+        overlap = {e.name for e in train} & {e.name for e in held} if not args.eval_maps else set()
+        if overlap:
+            console.print(f"[yellow]{len(overlap)} evaluation map(s) are also training maps[/]")
+    if args.steps < 1 or args.envs < 1:
+        print(f"{PROG}: train-nav: --steps and --envs must be positive", file=sys.stderr)
+        return 2
+    s = TrainSettings(steps=args.steps, n_envs=args.envs, seed=args.seed, eval_every=args.eval_every,
+                      eval_episodes=args.eval_episodes)
+    console.print(f"train-nav: PPO, {args.steps} env steps on {len(train)} maps ({args.envs} envs), evaluated "
+                  f"every {args.eval_every} steps on {len(held) if held else len(train)} "
+                  f"{'held-out' if held else 'training'} maps")
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=True,
+                  disable=args.quiet) as bar:
+        task = bar.add_task("env steps", total=args.steps)
+        meta = train_policy(train, args.out, s, eval_entries=held,
+                            progress=lambda n, tot: bar.update(task, completed=min(n, tot)),
+                            log=lambda line: console.print(line))
+    fe = meta["final_eval"]
+    console.print(f"{args.out}: {meta['env_steps']} env steps in {meta['wall_s'] / 60:.1f} min "
+                  f"({meta['steps_per_s']:.0f} steps/s); final evaluation: success {fe['eval_success']:.3f}, "
+                  f"collision {fe['eval_collision']:.3f}, timeout {fe['eval_timeout']:.3f}; "
+                  "learning_curve.png, learning_curve.csv, train.json, policy.zip")
     return 0
 
 
@@ -546,9 +713,55 @@ def build_parser() -> argparse.ArgumentParser:
     n.add_argument("--speed", type=float, default=0.8, help="pure pursuit speed, m/s (default 0.8)")
     n.add_argument("--inflation", type=float, default=0.1, help="clearance margin, metres (default 0.1)")
     n.add_argument("--min-success", type=float, help="exit 1 when the success rate (or a MuJoCo drive) falls short")
-    n.add_argument("--json", help="also write the per-episode results here")
+    n.add_argument("--json", help="also write the per-episode results here (one run)")
+    n.add_argument("--policy", metavar="MODEL", help="also run this trained policy (legosm-bench train-nav) on the "
+                                                     "same episodes; --min-success then gates the policy")
+    n.add_argument("--crawler", type=int, default=0, metavar="K",
+                   help="with --policy: also let the policy drive the MuJoCo crawler (CrawlerNav-v0) on the first K "
+                        "episodes")
+    n.add_argument("--physics-timestep", type=float, default=0.01,
+                   help="CrawlerNav physics step, s (default 0.01; the bench drives at 0.002)")
+    n.add_argument("--out", help="map set: write nav.csv, nav.json and success_vs_ate.png here")
+    n.add_argument("--seeds", help="map set: only maps of these seeds (3, 0,2 or 0-2)")
+    n.add_argument("--worlds", help="map set: only maps of these worlds (comma-separated globs)")
     n.add_argument("--quiet", action="store_true", help="no progress display")
     n.set_defaults(func=_cmd_nav)
+
+    nm = sub.add_parser("nav-maps", help="collect the grids of bench runs (regress / sweep / run outputs) into a map "
+                                         "set for train-nav and nav",
+                        description="Copy grid.yaml/.pgm and truth_grid.yaml/.pgm of every bench run folder below "
+                                    "SOURCES into OUT/<name>/ and list them, with each run's world, scenario, seed, "
+                                    "configuration and ATE, in OUT/maps.yaml. Example: legosm-bench nav-maps "
+                                    "runs/nav-sweep --out runs/navmaps")
+    nm.add_argument("sources", nargs="+", help="regress / sweep output folders or run folders")
+    nm.add_argument("--out", required=True, help="the map set folder (replaced)")
+    nm.add_argument("--seeds", help="only runs of these seeds (3, 0,2 or 0-2)")
+    nm.add_argument("--scenarios", help="only these scenarios (comma-separated globs)")
+    nm.add_argument("--worlds", help="only these worlds (comma-separated globs)")
+    nm.add_argument("--configs", help="only these sweep configurations (comma-separated globs)")
+    nm.set_defaults(func=_cmd_nav_maps)
+
+    tn = sub.add_parser("train-nav", help="train a PPO navigation policy (stable-baselines3) on a map set",
+                        description="PPO on legosm/GridNav-v0 with one map of MAPS drawn per episode, evaluated "
+                                    "every --eval-every steps on held-out maps (--eval-maps, or --eval-seeds / "
+                                    "--eval-worlds of MAPS): the learning curve. Writes MODEL/ (policy.zip, "
+                                    "train.json, learning_curve.csv, learning_curve.png). Example: legosm-bench "
+                                    "train-nav --maps runs/navmaps --seeds 0,1,2 --eval-seeds 3,4 --steps 300000 "
+                                    "--out runs/nav-ppo")
+    tn.add_argument("--maps", required=True, help="map set (legosm-bench nav-maps) or folder of bench runs")
+    tn.add_argument("--steps", type=int, required=True, help="env steps to train")
+    tn.add_argument("--out", required=True, metavar="MODEL", help="the policy folder to write (replaced)")
+    tn.add_argument("--seeds", help="train on the maps of these seeds only")
+    tn.add_argument("--worlds", help="train on the maps of these worlds only (comma-separated globs)")
+    tn.add_argument("--eval-maps", help="held-out map set (default: --maps with --eval-seeds / --eval-worlds)")
+    tn.add_argument("--eval-seeds", help="held-out maps: these seeds")
+    tn.add_argument("--eval-worlds", help="held-out maps: these worlds (comma-separated globs)")
+    tn.add_argument("--envs", type=int, default=8, help="parallel env copies (default 8, one process)")
+    tn.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    tn.add_argument("--eval-every", type=int, default=50_000, help="env steps between evaluations (default 50000)")
+    tn.add_argument("--eval-episodes", type=int, default=60, help="episodes per evaluation (default 60)")
+    tn.add_argument("--quiet", action="store_true", help="no progress display")
+    tn.set_defaults(func=_cmd_train_nav)
 
     w = sub.add_parser("worlds", help="list the bundled worlds; 'worlds truth NAME' writes their ground truth",
                        description="List the bundled worlds with their sizes, geom and face counts and routes.")

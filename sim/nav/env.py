@@ -37,6 +37,13 @@ float32, (forward speed m/s, yaw rate rad/s), clipped. ``GridNavDiscrete-v0``: `
 ``scan``      (scan_beams,)                ranges (m) cast on the built grid from the robot centre
                                            to the first occupied cell, beams from -pi
                                            counter-clockwise, ``scan_max_range_m`` when nothing.
+``waypoint``  (2,)                         distance (m) and bearing (rad) of the point
+                                           ``waypoint_lookahead_m`` ahead on the way to the goal over the
+                                           built grid: the steepest descent of a distance field from the
+                                           goal whose steps cost more near walls (the planner's clearance
+                                           cost), so it runs round corners and down the middle; the goal
+                                           itself when closer or when the robot is off the field. What a
+                                           global planner hands a local controller.
 ============  ===========================  ==========================================================
 
 **Reward** per step: ``progress_reward`` x (decrease of the geodesic distance to the goal on the
@@ -58,19 +65,27 @@ placed at a uniform random yaw, can turn on the spot), and the start rectangle i
 obstacles and of truth non-free cells. ``reset(options={"start": (x, y,
 yaw), "goal": (x, y)})`` sets either.
 
+**Many maps**: ``map_set`` (a map-set folder of :mod:`sim.nav.map_set`, a folder of bench runs, or a list
+of entries / (built, truth) path pairs) or ``maps`` (a list of :class:`~sim.nav.maps.NavMaps`) gives the env
+several map pairs; each reset draws one with ``self.np_random`` (uniformly; one map draws nothing, so a
+single-map env's episodes are those of v0 before many maps), or takes ``options={"map": name or index}``.
+The per-map arrays are shared by every env made on the same ``NavMaps`` objects.
+
 **Info**: ``pose`` (x, y, yaw), ``goal_xy``, ``distance_m``, ``geodesic_m``, ``path_length_m``,
-``collision``, ``is_success``.
+``collision``, ``is_success``, ``map`` (name), ``map_index``.
 
 **Render** (``render_mode="rgb_array"``): the whole canvas fitted into ``render_size`` (H, W) px:
 built free white, unknown grey, built occupied black, truth obstacles missing from the built grid
 orange, the goal red, the driven path blue, the footprint green (red after a collision), and a
 path given to :meth:`GridNavEnv.show_plan` light blue.
 
-Arguments: see :class:`GridNavEnv`. Version history: v0 (issue 8).
+Arguments: see :class:`GridNavEnv`. Version history: v0 (issue 8); many maps and the ``waypoint``
+entry added in issue 25 (backwards compatible: the same episodes on one map).
 """
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -79,12 +94,14 @@ from gymnasium import spaces
 from legosm.errors import ConfigError, FormatError
 from legosm.io.mapserver import FREE, OCCUPIED, UNKNOWN
 from sim.nav import kernels as K
+from sim.nav.map_set import MapEntry, load_map_list, load_map_set
 from sim.nav.maps import CRAWLER_FOOTPRINT_M, NavMaps, component_labels, load_nav_maps, nearest_passable
+from sim.nav.planner import clearance_cost
 
 __all__ = ["GridNavEnv", "GridNavDiscreteEnv", "DT_S", "OBSERVATION_KEYS", "DISCRETE_ACTIONS"]
 
 DT_S = 0.1
-OBSERVATION_KEYS = ("patch", "goal", "velocity", "scan")
+OBSERVATION_KEYS = ("patch", "goal", "velocity", "scan", "waypoint")
 #: (v fraction of max_speed_mps, omega fraction of max_yaw_rate) of each discrete action.
 DISCRETE_ACTIONS = np.array([[1.0, 0.0], [0.5, 0.0], [0.5, 0.5], [0.5, -0.5], [0.0, 1.0], [0.0, -1.0],
                              [-0.3, 0.0]])
@@ -132,9 +149,11 @@ class GridNavEnv(gym.Env):
                                            on the spot where it starts, at any yaw)
     render_mode              None          None or "rgb_array"
     render_size              480, 640      rendered image (H, W) px
-    maps                     None          a loaded :class:`~sim.nav.maps.NavMaps` to share
-                                           between envs (then map_yaml, truth_yaml, footprint_m and
-                                           inflation_m are not read)
+    maps                     None          a loaded :class:`~sim.nav.maps.NavMaps` (or a list of
+                                           them) to share between envs (then map_yaml, truth_yaml,
+                                           footprint_m and inflation_m are not read)
+    map_set                  None          many maps (module docstring), instead of map_yaml
+    waypoint_lookahead_m     2.0           how far ahead the ``waypoint`` entry looks (m)
     =======================  ============  =====================================================
     """
 
@@ -148,11 +167,26 @@ class GridNavEnv(gym.Env):
                  max_goal_distance_m: float | None = None, progress_reward: float = 1.0,
                  collision_penalty: float = 10.0, goal_reward: float = 10.0, time_penalty: float = 0.01,
                  start_clearance_m: float | None = None, render_mode: str | None = None, render_size=(480, 640),
-                 maps: NavMaps | None = None):
-        if maps is None and map_yaml is None:
-            raise ConfigError("GridNav: map_yaml (a built grid's map_server YAML) is required")
-        self.maps = maps if maps is not None else load_nav_maps(map_yaml, truth_yaml, footprint_m=footprint_m,
-                                                                inflation_m=inflation_m)
+                 maps: NavMaps | None = None, map_set=None, waypoint_lookahead_m: float = 2.0):
+        if map_set is not None:
+            if maps is not None or map_yaml is not None:
+                raise ConfigError("GridNav: give one of map_yaml, maps and map_set")
+            entries = load_map_set(map_set) if isinstance(map_set, (str, Path)) else list(map_set)
+            if not entries:
+                raise ConfigError("GridNav: map_set is empty")
+            self.map_list = load_map_list(entries, footprint_m=footprint_m, inflation_m=inflation_m)
+            self.map_names = [e.name if isinstance(e, MapEntry) else str(Path(e[0]).parent.name or e[0])
+                              for e in entries]
+        elif maps is not None:
+            self.map_list = [maps] if isinstance(maps, NavMaps) else list(maps)
+            if not self.map_list or not all(isinstance(m, NavMaps) for m in self.map_list):
+                raise ConfigError("GridNav: maps must be a NavMaps or a non-empty list of them")
+            self.map_names = [Path(m.map_yaml).parent.name or str(m.map_yaml) for m in self.map_list]
+        elif map_yaml is not None:
+            self.map_list = [load_nav_maps(map_yaml, truth_yaml, footprint_m=footprint_m, inflation_m=inflation_m)]
+            self.map_names = [Path(map_yaml).parent.name or str(map_yaml)]
+        else:
+            raise ConfigError("GridNav: map_yaml (a built grid's map_server YAML), maps or map_set is required")
         obs_keys = (observation,) if isinstance(observation, str) else tuple(observation)
         bad = [k for k in obs_keys if k not in OBSERVATION_KEYS]
         if bad or not obs_keys:
@@ -182,44 +216,23 @@ class GridNavEnv(gym.Env):
         self.collision_penalty = _positive("collision_penalty", collision_penalty, allow_zero=True)
         self.goal_reward = _positive("goal_reward", goal_reward, allow_zero=True)
         self.time_penalty = _positive("time_penalty", time_penalty, allow_zero=True)
+        self.waypoint_lookahead_m = _positive("waypoint_lookahead_m", waypoint_lookahead_m)
+        self._wp_field: np.ndarray | None = None
         self.render_mode = render_mode
         self.render_size = (int(render_size[0]), int(render_size[1]))
 
-        m = self.maps
-        self._ox, self._oy = float(m.origin_xy[0]), float(m.origin_xy[1])
-        self._inv_res = 1.0 / m.resolution
-        self._collide = np.ascontiguousarray(m.collide, dtype=np.uint8)
-        self._spawn_blocked = np.ascontiguousarray(m.collide | (m.built == OCCUPIED), dtype=np.uint8)
-        self._scan_blocked = np.ascontiguousarray(m.built == OCCUPIED, dtype=np.uint8)
-        values = np.full(m.shape, _UNKNOWN_VALUE, dtype=np.float32)
-        values[m.built == FREE] = 0.0
-        values[m.built == OCCUPIED] = 1.0
-        self._patch_values = values
         n, r = patch_cells, self.patch_resolution_m
         ii, jj = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
         self._patch_px = (((n - 1) / 2.0 - ii) * r).ravel()
         self._patch_py = (((n - 1) / 2.0 - jj) * r).ravel()
-        self._fp_x, self._fp_y = m.footprint_samples()
         self._scan_angles = np.linspace(-math.pi, math.pi, scan_beams, endpoint=False)
-
-        both = m.plan_passable & m.truth_passable
-        self.start_clearance_m = (m.circumscribed_m + m.inflation_m if start_clearance_m is None
-                                  else _positive("start_clearance_m", start_clearance_m, allow_zero=True))
-        starts = both & (m.plan_clearance_m >= self.start_clearance_m) & (m.truth_clearance_m >= self.start_clearance_m)
-        if not starts.any():
-            raise FormatError(f"{m.map_yaml}: no cell passable in both grids has {self.start_clearance_m:.3f} m "
-                              "clearance to start from; lower start_clearance_m")
-        self._both = both
-        self._cand = np.flatnonzero(both)
-        self._start_k = np.flatnonzero(starts.ravel()[self._cand])
-        self._lab_b_grid = component_labels(m.plan_passable)
-        self._lab_t_grid = component_labels(m.truth_passable)
-        self._lab_b = self._lab_b_grid.ravel()[self._cand]
-        self._lab_t = self._lab_t_grid.ravel()[self._cand]
-        self._cand_xy = m.center_of(np.column_stack(np.unravel_index(self._cand, m.shape)))
-
-        h, w = m.shape
-        diag = float(math.hypot(h, w) * m.resolution) + 10.0
+        self._start_clearance_arg = (None if start_clearance_m is None
+                                     else _positive("start_clearance_m", start_clearance_m, allow_zero=True))
+        self._states = [self._prepare(m) for m in self.map_list]
+        self._map_k = -1
+        self._render_base: np.ndarray | None = None
+        self._use(0)
+        diag = max(st["diag"] for st in self._states)
         obs = {
             "patch": spaces.Box(0.0, 1.0, (n, n), dtype=np.float32),
             "goal": spaces.Box(np.array([0.0, -math.pi], dtype=np.float32),
@@ -228,6 +241,8 @@ class GridNavEnv(gym.Env):
                                    np.array([self.max_speed_mps, self.max_yaw_rate], dtype=np.float32),
                                    dtype=np.float32),
             "scan": spaces.Box(0.0, self.scan_max_range_m, (scan_beams,), dtype=np.float32),
+            "waypoint": spaces.Box(np.array([0.0, -math.pi], dtype=np.float32),
+                                   np.array([diag, math.pi], dtype=np.float32), dtype=np.float32),
         }
         self.observation_space = spaces.Dict({k: obs[k] for k in obs_keys})
         self.action_space = self._make_action_space()
@@ -242,8 +257,67 @@ class GridNavEnv(gym.Env):
         self._path_len = 0.0
         self._trace: list[tuple[float, float]] = []
         self._collided = False
-        self._render_base: np.ndarray | None = None
         self._plan_xy: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ maps
+    def _prepare(self, m: NavMaps) -> dict:
+        """The per-map arrays of the sampler, the masks and the observation (one dict per map, read-only, so
+        shared by every env made on the same :class:`NavMaps`: a vectorised env does not copy them)."""
+        clear = (m.circumscribed_m + m.inflation_m if self._start_clearance_arg is None
+                 else self._start_clearance_arg)
+        cache = m.__dict__.setdefault("_env_states", {})
+        if clear not in cache:
+            cache[clear] = self._prepare_new(m, clear)
+        return cache[clear]
+
+    def _prepare_new(self, m: NavMaps, clear: float) -> dict:
+        values = np.full(m.shape, _UNKNOWN_VALUE, dtype=np.float32)
+        values[m.built == FREE] = 0.0
+        values[m.built == OCCUPIED] = 1.0
+        both = m.plan_passable & m.truth_passable
+        starts = both & (m.plan_clearance_m >= clear) & (m.truth_clearance_m >= clear)
+        if not starts.any():
+            raise FormatError(f"{m.map_yaml}: no cell passable in both grids has {clear:.3f} m "
+                              "clearance to start from; lower start_clearance_m")
+        cand = np.flatnonzero(both)
+        lab_b_grid = component_labels(m.plan_passable)
+        lab_t_grid = component_labels(m.truth_passable)
+        h, w = m.shape
+        fp_x, fp_y = m.footprint_samples()
+        return {"maps": m, "start_clearance_m": clear, "ox": float(m.origin_xy[0]), "oy": float(m.origin_xy[1]),
+                "inv_res": 1.0 / m.resolution, "collide": np.ascontiguousarray(m.collide, dtype=np.uint8),
+                "spawn_blocked": np.ascontiguousarray(m.collide | (m.built == OCCUPIED), dtype=np.uint8),
+                "scan_blocked": np.ascontiguousarray(m.built == OCCUPIED, dtype=np.uint8),
+                "patch_values": values, "fp_x": fp_x, "fp_y": fp_y, "both": both, "cand": cand,
+                "start_k": np.flatnonzero(starts.ravel()[cand]), "lab_b_grid": lab_b_grid, "lab_t_grid": lab_t_grid,
+                "lab_b": lab_b_grid.ravel()[cand], "lab_t": lab_t_grid.ravel()[cand],
+                "cand_xy": m.center_of(np.column_stack(np.unravel_index(cand, m.shape))),
+                "wp_cost": None, "diag": float(math.hypot(h, w) * m.resolution) + 10.0}
+
+    def _use(self, k: int) -> None:
+        """Make map ``k`` of :attr:`map_list` the current one."""
+        if k == self._map_k:
+            return
+        st = self._states[k]
+        self._map_k = k
+        self.maps = st["maps"]
+        self.start_clearance_m = st["start_clearance_m"]
+        self._ox, self._oy, self._inv_res = st["ox"], st["oy"], st["inv_res"]
+        self._collide, self._spawn_blocked, self._scan_blocked = st["collide"], st["spawn_blocked"], st["scan_blocked"]
+        self._patch_values, self._fp_x, self._fp_y = st["patch_values"], st["fp_x"], st["fp_y"]
+        self._both, self._cand, self._start_k = st["both"], st["cand"], st["start_k"]
+        self._lab_b_grid, self._lab_t_grid = st["lab_b_grid"], st["lab_t_grid"]
+        self._lab_b, self._lab_t, self._cand_xy = st["lab_b"], st["lab_t"], st["cand_xy"]
+        self._render_base = None
+
+    @property
+    def map_index(self) -> int:
+        """Index in :attr:`map_list` of the map of the current episode."""
+        return self._map_k
+
+    @property
+    def map_name(self) -> str:
+        return self.map_names[self._map_k]
 
     # ------------------------------------------------------------------ spaces and actions
     def _make_action_space(self):
@@ -282,6 +356,17 @@ class GridNavEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = options or {}
+        k = options.get("map")
+        if k is None:
+            k = int(self.np_random.integers(len(self.map_list))) if len(self.map_list) > 1 else 0
+        elif isinstance(k, str):
+            if k not in self.map_names:
+                raise ValueError(f"GridNav reset option 'map' {k!r} is not one of the env's maps")
+            k = self.map_names.index(k)
+        elif not isinstance(k, (int, np.integer)) or not 0 <= int(k) < len(self.map_list):
+            raise ValueError(f"GridNav reset option 'map' must be a map name or an index in "
+                             f"[0, {len(self.map_list)}), got {k!r}")
+        self._use(int(k))
         start = options.get("start")
         goal = options.get("goal")
         if start is not None:
@@ -304,7 +389,32 @@ class GridNavEnv(gym.Env):
                        else np.full(m.shape, np.inf))
         d = self._geodesic(self._x, self._y)
         self._geo_prev = d if math.isfinite(d) else math.nan
+        self._wp_field = None
+        if "waypoint" in self.obs_keys and g is not None:
+            st = self._states[self._map_k]
+            if st["wp_cost"] is None:
+                st["wp_cost"] = clearance_cost(m)
+            self._wp_field = K.dijkstra_field_weighted(m.reward_passable, st["wp_cost"], g[0], g[1])
         return self._obs(), self._info(False, False)
+
+    def _waypoint(self) -> tuple[float, float]:
+        """World (x, y) of the point ``waypoint_lookahead_m`` ahead along the descent of the clearance-weighted
+        distance field from the goal (the goal itself when the robot is off the field)."""
+        f = self._wp_field
+        if f is None:
+            return self._gx, self._gy
+        m = self.maps
+        i, j = m.cell_of((self._x, self._y))
+        if not (m.on_canvas((i, j)) and math.isfinite(f[i, j])):
+            ij = nearest_passable(np.isfinite(f), (i, j), 6)
+            if ij is None:
+                return self._gx, self._gy
+            i, j = ij
+        ei, ej = K.descend(f, i, j, self.waypoint_lookahead_m * self._inv_res)
+        if f[ei, ej] == 0.0:
+            return self._gx, self._gy
+        xy = m.center_of((ei, ej))
+        return float(xy[0]), float(xy[1])
 
     def _check_pose(self, value, name: str, n: int) -> np.ndarray:
         a = np.asarray(value, dtype=np.float64).reshape(-1)
@@ -372,6 +482,18 @@ class GridNavEnv(gym.Env):
 
         collision = bool(K.footprint_hits(self._collide, self._ox, self._oy, self._inv_res, x, y, math.cos(th),
                                           math.sin(th), self._fp_x, self._fp_y))
+        reward, success = self.score_step(x, y, collision)
+        terminated = collision or success
+        truncated = (not terminated and self.max_episode_steps is not None
+                     and self._steps >= self.max_episode_steps)
+        return self._obs(), reward, terminated, truncated, self._info(collision, success)
+
+    def _action_to_twist(self, action):
+        return action
+
+    def score_step(self, x: float, y: float, collision: bool) -> tuple[float, bool]:
+        """(reward, success) of a step that ended at (x, y) (module docstring: the reward); advances the
+        geodesic progress reference. Used by :meth:`step` and by envs whose motion comes from elsewhere."""
         success = (not collision) and math.hypot(x - self._gx, y - self._gy) <= self.goal_tolerance_m
         self._collided = collision
         reward = -self.time_penalty
@@ -384,13 +506,7 @@ class GridNavEnv(gym.Env):
             reward -= self.collision_penalty
         if success:
             reward += self.goal_reward
-        terminated = collision or success
-        truncated = (not terminated and self.max_episode_steps is not None
-                     and self._steps >= self.max_episode_steps)
-        return self._obs(), reward, terminated, truncated, self._info(collision, success)
-
-    def _action_to_twist(self, action):
-        return action
+        return reward, success
 
     def _obs(self) -> dict:
         x, y, th = self._x, self._y, self._th
@@ -408,6 +524,11 @@ class GridNavEnv(gym.Env):
                 out[key] = np.array([min(math.hypot(dx, dy), self._goal_obs_max), bearing], dtype=np.float32)
             elif key == "velocity":
                 out[key] = np.array([self._v, self._w], dtype=np.float32)
+            elif key == "waypoint":
+                wx, wy = self._waypoint()
+                dx, dy = wx - x, wy - y
+                bearing = math.atan2(-s * dx + c * dy, c * dx + s * dy)
+                out[key] = np.array([min(math.hypot(dx, dy), self._goal_obs_max), bearing], dtype=np.float32)
             else:
                 ranges = np.empty(self.scan_beams, dtype=np.float32)
                 K.cast_scan(self._scan_blocked, self._ox, self._oy, self.maps.resolution, x, y, th,
@@ -420,7 +541,8 @@ class GridNavEnv(gym.Env):
         return {"pose": np.array([x, y, self._th]), "goal_xy": np.array([self._gx, self._gy]),
                 "distance_m": math.hypot(self._gx - x, self._gy - y),
                 "geodesic_m": self._geodesic(x, y), "path_length_m": self._path_len,
-                "collision": collision, "is_success": success}
+                "collision": collision, "is_success": success, "map": self.map_names[self._map_k],
+                "map_index": self._map_k}
 
     # ------------------------------------------------------------------ rendering
     def render(self):
@@ -517,6 +639,17 @@ class GridNavEnv(gym.Env):
         """Draw the (N, 2) world path ``xy`` (a planner's, say) in light blue from the next render on;
         None removes it. A reset keeps it."""
         self._plan_xy = None if xy is None else np.asarray(xy, dtype=np.float64).reshape(-1, 2).copy()
+
+    def place(self, pose, twist=(0.0, 0.0), *, path_step_m: float = 0.0) -> dict:
+        """Put the robot at ``pose`` (x, y, yaw) with last twist ``twist`` without simulating a step (no
+        reward, no collision test) and return the observation there: the hook of an env whose motion
+        comes from elsewhere (:class:`sim.nav.crawler_env.CrawlerNavEnv`: physics). ``path_step_m`` is
+        added to the driven path length."""
+        self._x, self._y, self._th = (float(v) for v in pose[:3])
+        self._v, self._w = float(twist[0]), float(twist[1])
+        self._path_len += float(path_step_m)
+        self._trace.append((self._x, self._y))
+        return self._obs()
 
     @property
     def pose(self) -> np.ndarray:

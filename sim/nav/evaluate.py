@@ -14,7 +14,6 @@ World frame, metres, seconds. The run's ``metrics.json`` names its world and see
 """
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -25,10 +24,12 @@ import numpy as np
 from legosm.errors import FormatError
 from legosm.polyline import arc_length
 from sim.nav.env import GridNavEnv
+from sim.nav.map_set import run_grids
 from sim.nav.planner import AStarPursuit, clearance_cost, plan_path, truth_optimum_m
 from sim.physics.drive import drive_route
 
-__all__ = ["NavEpisode", "NavReport", "ClosedLoopEpisode", "run_grids", "evaluate_baseline", "closed_loop"]
+__all__ = ["NavEpisode", "NavReport", "ClosedLoopEpisode", "run_grids", "evaluate_baseline", "closed_loop",
+           "evaluate_policy", "evaluate_policy_crawler", "path_vs_reference"]
 
 OUTCOMES = ("success", "collision", "timeout", "no_plan")
 
@@ -82,24 +83,6 @@ class NavReport:
     def to_dict(self) -> dict:
         return {"map_yaml": self.map_yaml, "truth_yaml": self.truth_yaml, "seed": self.seed, **self.summary(),
                 "per_episode": [asdict(e) for e in self.episodes]}
-
-
-def run_grids(run_dir) -> tuple[Path, Path | None, dict]:
-    """(grid.yaml, truth_grid.yaml or None, metrics.json dict or {}) of a bench run folder."""
-    run = Path(run_dir)
-    if not run.is_dir():
-        raise FormatError(f"{run}: not a bench run folder")
-    grid = run / "grid.yaml"
-    if not grid.is_file():
-        raise FormatError(f"{run}: no grid.yaml (was the run made with maps on?)")
-    truth = run / "truth_grid.yaml"
-    metrics = {}
-    if (run / "metrics.json").is_file():
-        try:
-            metrics = json.loads((run / "metrics.json").read_text())
-        except json.JSONDecodeError as exc:
-            raise FormatError(f"{run / 'metrics.json'}: malformed JSON ({exc.msg}, line {exc.lineno})") from None
-    return grid, (truth if truth.is_file() else None), metrics
 
 
 def evaluate_baseline(map_yaml, truth_yaml=None, *, episodes: int = 50, seed: int = 0,
@@ -206,3 +189,59 @@ def closed_loop(run_dir, *, episodes: int = 1, seed: int = 0, speed_mps: float =
         if progress is not None:
             progress(k + 1, episodes, "reached" if out[-1].ok else "failed")
     return out
+
+
+# ---------------------------------------------------------------------------------------------- a trained policy
+
+def _policy_report(episodes, env, map_yaml, truth_yaml, seed: int, t0: float) -> NavReport:
+    rep = NavReport(str(map_yaml), None if truth_yaml is None else str(truth_yaml), int(seed))
+    core = getattr(env, "grid", env)
+    for e in episodes:
+        optimum = truth_optimum_m(core.maps, np.asarray(e.start[:2]), np.asarray(e.goal))
+        ratio = ((e.path_length_m + e.final_distance_m) / optimum if e.outcome == "success" and optimum > 0
+                 else math.nan)
+        rep.episodes.append(NavEpisode(e.index, e.start, e.goal, e.outcome, e.steps, e.path_length_m, math.nan,
+                                       optimum, ratio))
+    rep.wall_s = time.perf_counter() - t0
+    return rep
+
+
+def evaluate_policy(map_yaml, truth_yaml, policy, *, episodes: int = 50, seed: int = 0,
+                    max_episode_steps: int = 1000, progress=None) -> NavReport:
+    """A trained policy (:class:`sim.nav.rl.NavPolicy`) in ``GridNav-v0`` on one map pair: the episodes of
+    :func:`evaluate_baseline` with the same ``seed`` (same sampler, same draws)."""
+    from sim.nav.rl import run_policy
+
+    if not isinstance(episodes, int) or episodes < 1:
+        raise FormatError(f"episodes must be a positive integer, got {episodes!r}")
+    t0 = time.perf_counter()
+    kw = {k: v for k, v in policy.env_kwargs.items() if k != "max_episode_steps"}
+    env = GridNavEnv(map_yaml=map_yaml, truth_yaml=truth_yaml, max_episode_steps=max_episode_steps, **kw)
+    eps = run_policy(env, policy, episodes, seed, max_steps=max_episode_steps, progress=progress)
+    return _policy_report(eps, env, map_yaml, truth_yaml, seed, t0)
+
+
+def evaluate_policy_crawler(world: str, world_seed: int, map_yaml, truth_yaml, policy, *, episodes: int = 10,
+                            seed: int = 0, max_episode_steps: int = 1000, physics_timestep_s: float = 0.01,
+                            progress=None) -> NavReport:
+    """The policy driving the MuJoCo crawler (``CrawlerNav-v0``) in ``world``: the same episodes as
+    :func:`evaluate_policy` with the same ``seed``; collisions are MuJoCo contacts."""
+    from sim.nav.crawler_env import CrawlerNavEnv
+    from sim.nav.rl import run_policy
+
+    t0 = time.perf_counter()
+    kw = {k: v for k, v in policy.env_kwargs.items() if k != "max_episode_steps"}
+    env = CrawlerNavEnv(world=world, world_seed=int(world_seed), map_yaml=map_yaml, truth_yaml=truth_yaml,
+                        physics_timestep_s=physics_timestep_s, max_episode_steps=max_episode_steps, **kw)
+    eps = run_policy(env, policy, episodes, seed, max_steps=max_episode_steps, progress=progress)
+    return _policy_report(eps, env, map_yaml, truth_yaml, seed, t0)
+
+
+def path_vs_reference(report: NavReport, reference: NavReport) -> np.ndarray:
+    """Per episode that both succeeded: (driven + final distance) of ``report`` over that of ``reference``
+    (the A* baseline on the same episodes)."""
+    out = []
+    for a, b in zip(report.episodes, reference.episodes):
+        if a.outcome == "success" and b.outcome == "success":
+            out.append(a.path_ratio / b.path_ratio)
+    return np.array(out)

@@ -173,6 +173,12 @@ def astar(passable, extra, si, sj, gi, gj):
 @njit(cache=True)
 def dijkstra_field(passable, si, sj):
     """Shortest 8-connected distance (cells) from (si, sj) to every ``passable`` cell; inf elsewhere."""
+    return dijkstra_field_weighted(passable, np.zeros(passable.shape), si, sj)
+
+
+@njit(cache=True)
+def dijkstra_field_weighted(passable, extra, si, sj):
+    """As :func:`dijkstra_field`, a step into cell v costing its length x (1 + ``extra[v]``)."""
     h, w = passable.shape
     dist = np.full((h, w), np.inf)
     if not passable[si, sj]:
@@ -190,11 +196,38 @@ def dijkstra_field(passable, si, sj):
                 continue
             vi = ui + _DI[k]
             vj = uj + _DJ[k]
-            nd = d + _STEP[k]
+            nd = d + _STEP[k] * (1.0 + extra[vi, vj])
             if nd < dist[vi, vj]:
                 dist[vi, vj] = nd
                 heapq.heappush(heap, (nd, vi * w + vj))
     return dist
+
+
+@njit(cache=True, nogil=True)
+def descend(field, i, j, max_cells):
+    """Follow the steepest descent of ``field`` (8 neighbours) from cell (i, j) for up to ``max_cells``
+    of path (cells); returns the cell reached (the start when no neighbour is lower)."""
+    h, w = field.shape
+    travelled = 0.0
+    while travelled < max_cells:
+        best = field[i, j]
+        bi = -1
+        bj = -1
+        bs = 0.0
+        for k in range(8):
+            vi = i + _DI[k]
+            vj = j + _DJ[k]
+            if 0 <= vi < h and 0 <= vj < w and field[vi, vj] < best:
+                best = field[vi, vj]
+                bi = vi
+                bj = vj
+                bs = _STEP[k]
+        if bi < 0:
+            break
+        i = bi
+        j = bj
+        travelled += bs
+    return i, j
 
 
 @njit(cache=True, nogil=True)

@@ -129,10 +129,27 @@ def _clearance(blocked: np.ndarray, res: float) -> np.ndarray:
     return (ndimage.distance_transform_edt(~blocked) - 0.5) * res
 
 
+def _crop(canvas: OccupancyGrid, arrays: list[np.ndarray], margin_m: float):
+    """Cut the canvas to the built grid's known cells (``arrays[0]`` not unknown) plus ``margin_m``: a truth
+    grid of a whole world around the few metres a run mapped would make every reset's distance fields
+    (and the memory of a many-map env) many times bigger for cells no episode can reach."""
+    known = np.nonzero(arrays[0] != UNKNOWN)
+    if len(known[0]) == 0:
+        return canvas, arrays
+    m = int(math.ceil(margin_m / canvas.resolution))
+    h, w = canvas.shape
+    i0, i1 = max(int(known[0].min()) - m, 0), min(int(known[0].max()) + m + 1, h)
+    j0, j1 = max(int(known[1].min()) - m, 0), min(int(known[1].max()) + m + 1, w)
+    origin = canvas.origin_xy + np.array([j0, i0]) * canvas.resolution
+    return (OccupancyGrid(canvas.data[i0:i1, j0:j1].copy(), canvas.resolution, origin),
+            [a[i0:i1, j0:j1].copy() for a in arrays])
+
+
 def load_nav_maps(map_yaml, truth_yaml=None, *, footprint_m=CRAWLER_FOOTPRINT_M,
-                  inflation_m: float = 0.1) -> NavMaps:
+                  inflation_m: float = 0.1, crop_margin_m: float | None = 3.0) -> NavMaps:
     """Read the built grid (and the truth grid) and derive the masks; :class:`FormatError` naming
-    the file and field on bad input."""
+    the file and field on bad input. The canvas covers the built grid's known cells plus
+    ``crop_margin_m`` (None: both grids whole); off the canvas is collision."""
     map_yaml = Path(map_yaml)
     try:
         fp = tuple(float(v) for v in footprint_m)
@@ -159,6 +176,8 @@ def load_nav_maps(map_yaml, truth_yaml=None, *, footprint_m=CRAWLER_FOOTPRINT_M,
         canvas, arrays = _canvas(grids)
     except FormatError as exc:
         raise FormatError(f"{truth_yaml}: field 'origin': {exc} (built grid {map_yaml})") from None
+    if crop_margin_m is not None:
+        canvas, arrays = _crop(canvas, arrays, float(crop_margin_m))
     res = canvas.resolution
     built = arrays[0]
     truth = arrays[1] if truth_yaml is not None else None

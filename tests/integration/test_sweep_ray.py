@@ -67,9 +67,12 @@ def ray_cluster(tmp_path_factory):
     """A one-node Ray cluster on 127.0.0.1 with 2 CPUs, stopped afterwards."""
     port = _free_port()
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
-    subprocess.run([*RAY, "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2",
-                    "--include-dashboard=false", "--disable-usage-stats"], check=True, env=env,
-                   capture_output=True, timeout=120)
+    start = subprocess.run([*RAY, "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}",
+                            "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats"], env=env,
+                           capture_output=True, text=True, timeout=120)
+    if start.returncode:  # say why: a bare CalledProcessError hides Ray's message
+        subprocess.run([*RAY, "stop", "--force"], env=env, capture_output=True, timeout=120)
+        pytest.fail(f"ray start --head exited {start.returncode}: {(start.stderr or start.stdout)[-2000:]}")
     try:
         yield f"127.0.0.1:{port}"
     finally:

@@ -22,6 +22,8 @@ from sim.nav.maps import CRAWLER_FOOTPRINT_M, component_labels, load_nav_maps
 from sim.nav.planner import AStarPursuit, plan_path, truth_optimum_m
 from sim.physics.robot import CrawlerParams
 
+GRID_ENV_IDS = sorted(k for k in ENV_IDS if k.startswith("legosm/GridNav"))  # CrawlerNav: test_nav_rl.py
+
 
 @pytest.fixture(scope="module")
 def maps_dir(tmp_path_factory):
@@ -46,7 +48,7 @@ def _drive(env, agent, start, goal, max_steps=3000):
 
 # ------------------------------------------------------------------ gymnasium contract
 
-@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+@pytest.mark.parametrize("env_id", GRID_ENV_IDS)
 def test_check_env_passes(env_id, clean):
     built, truth = clean
     for obs in (("patch", "goal", "velocity"), ("patch", "goal", "velocity", "scan")):
@@ -73,7 +75,7 @@ def test_action_limits_and_footprint_are_the_crawlers(clean):
     assert env.maps.footprint_m == CRAWLER_FOOTPRINT_M == (1.185, 0.765)  # worlds/robots/crawler.xml chassis
 
 
-@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+@pytest.mark.parametrize("env_id", GRID_ENV_IDS)
 def test_same_seed_same_rollout(env_id, clean):
     built, truth = clean
 
