@@ -39,19 +39,17 @@ def evaluate_map_set(entries, *, policy=None, episodes: int = 50, seed: int = 0,
     rows, details = [], {}
     for k, e in enumerate(entries):
         trained = policy is not None and e.name in policy.meta.get("train_maps", ())
+        head = {"map": e.name, "world": e.world, "scenario": e.scenario, "seed": e.seed, "config": e.config,
+                "ate_rmse_m": e.ate_rmse_m, "trained_on": trained, "episodes": episodes}
         try:
             base = evaluate_baseline(e.grid, e.truth_grid, episodes=episodes, seed=seed)
         except FormatError as exc:  # a map too far from the truth to draw an episode on: recorded, not fatal
-            rows.append({f: None for f in ROW_FIELDS} | {"map": e.name, "world": e.world, "scenario": e.scenario,
-                                                         "seed": e.seed, "config": e.config, "ate_rmse_m": e.ate_rmse_m,
-                                                         "trained_on": trained, "error": str(exc)})
+            rows.append({f: None for f in ROW_FIELDS} | head | {"episodes": None, "error": str(exc)})
             details[e.name] = {"error": str(exc)}
             if progress is not None:
                 progress(k + 1, len(entries), e.name)
             continue
-        row = {"map": e.name, "world": e.world, "scenario": e.scenario, "seed": e.seed, "config": e.config,
-               "ate_rmse_m": e.ate_rmse_m, "trained_on": trained, "episodes": episodes,
-               "astar_success": base.success_rate, "astar_collision": base.collision_rate}
+        row = head | {"astar_success": base.success_rate, "astar_collision": base.collision_rate}
         det = {"astar": base.to_dict()}
         if policy is not None:
             pol = evaluate_policy(e.grid, e.truth_grid, policy, episodes=episodes, seed=seed)
